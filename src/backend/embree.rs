@@ -1,0 +1,109 @@
+//! The Embree backend: one Embree triangle geometry over the scene mesh.
+
+use super::{Backend, StreamKind};
+use crate::embree::{
+    BuildQuality, Device, EmbreeError, Scene, SceneBuilder, SceneFlags, StreamFlag,
+};
+use crate::ray::{Ray, RayHit};
+use crate::scene::Mesh;
+
+/// How the Embree backend submits a stream (`--embree-mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum EmbreeMode {
+    /// The measured-fastest choice per stream kind: coherent stream for camera rays,
+    /// a plain `rtcIntersect1` loop for clusters and unordered rays (see the README numbers).
+    #[default]
+    Auto,
+    /// `rtcIntersect1M` / `rtcOccluded1M` with the coherent flag.
+    CoherentStream,
+    /// `rtcIntersect1M` / `rtcOccluded1M` with the incoherent flag.
+    IncoherentStream,
+    /// A loop of `rtcIntersect1` / `rtcOccluded1`.
+    Single,
+}
+
+impl EmbreeMode {
+    /// Parses a `--embree-mode` value.
+    pub fn parse(s: &str) -> Option<EmbreeMode> {
+        Some(match s {
+            "auto" => EmbreeMode::Auto,
+            "coherent-stream" => EmbreeMode::CoherentStream,
+            "incoherent-stream" => EmbreeMode::IncoherentStream,
+            "single" => EmbreeMode::Single,
+            _ => return None,
+        })
+    }
+
+    /// The command-line spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EmbreeMode::Auto => "auto",
+            EmbreeMode::CoherentStream => "coherent-stream",
+            EmbreeMode::IncoherentStream => "incoherent-stream",
+            EmbreeMode::Single => "single",
+        }
+    }
+
+    /// The concrete submission used for a stream of this kind.
+    fn resolve(self, kind: StreamKind) -> EmbreeMode {
+        match (self, kind) {
+            (EmbreeMode::Auto, StreamKind::Primary) => EmbreeMode::CoherentStream,
+            (EmbreeMode::Auto, _) => EmbreeMode::Single,
+            (m, _) => m,
+        }
+    }
+}
+
+/// Embree tracing backend.
+pub struct EmbreeBackend {
+    scene: Scene,
+    mode: EmbreeMode,
+}
+
+impl EmbreeBackend {
+    /// Builds an Embree scene (high quality) over `mesh` on `device`.
+    pub fn new(device: &Device, mesh: &Mesh, mode: EmbreeMode) -> Result<Self, EmbreeError> {
+        let mut b = SceneBuilder::new(device, BuildQuality::High, SceneFlags::default())?;
+        b.attach_triangles(&mesh.positions, &mesh.indices)?;
+        Ok(EmbreeBackend {
+            scene: b.commit()?,
+            mode,
+        })
+    }
+
+    /// The submission mode.
+    pub fn mode(&self) -> EmbreeMode {
+        self.mode
+    }
+
+    /// The committed Embree scene.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+}
+
+impl Backend for EmbreeBackend {
+    fn name(&self) -> &'static str {
+        "embree"
+    }
+
+    fn intersect(&self, rays: &mut [RayHit], kind: StreamKind) {
+        match self.mode.resolve(kind) {
+            EmbreeMode::CoherentStream => self.scene.intersect_stream(rays, StreamFlag::Coherent),
+            EmbreeMode::IncoherentStream => {
+                self.scene.intersect_stream(rays, StreamFlag::Incoherent)
+            }
+            _ => rays.iter_mut().for_each(|r| self.scene.intersect1(r)),
+        }
+    }
+
+    fn occluded(&self, rays: &mut [Ray], kind: StreamKind) {
+        match self.mode.resolve(kind) {
+            EmbreeMode::CoherentStream => self.scene.occluded_stream(rays, StreamFlag::Coherent),
+            EmbreeMode::IncoherentStream => {
+                self.scene.occluded_stream(rays, StreamFlag::Incoherent)
+            }
+            _ => rays.iter_mut().for_each(|r| self.scene.occluded1(r)),
+        }
+    }
+}

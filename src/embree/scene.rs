@@ -1,0 +1,303 @@
+//! Embree scenes: triangle geometry from our own arrays, commit, and queries.
+
+use super::device::{Device, EmbreeError};
+use crate::ray::{Ray, RayHit};
+use clustray_sys::embree as rtc;
+
+/// Embree's BVH build quality.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BuildQuality {
+    /// Fast build, slower traversal.
+    Low,
+    /// Embree's default balance.
+    Medium,
+    /// Spatial splits; slowest build, fastest traversal.
+    #[default]
+    High,
+    /// Refit only; valid for geometries, rejected by Embree for scenes.
+    Refit,
+}
+
+impl BuildQuality {
+    fn raw(self) -> rtc::RTCBuildQuality {
+        match self {
+            BuildQuality::Low => rtc::RTCBuildQuality_RTC_BUILD_QUALITY_LOW,
+            BuildQuality::Medium => rtc::RTCBuildQuality_RTC_BUILD_QUALITY_MEDIUM,
+            BuildQuality::High => rtc::RTCBuildQuality_RTC_BUILD_QUALITY_HIGH,
+            BuildQuality::Refit => rtc::RTCBuildQuality_RTC_BUILD_QUALITY_REFIT,
+        }
+    }
+}
+
+/// Embree scene flags (`RTC_SCENE_FLAG_*`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct SceneFlags {
+    /// Prefer a compact BVH over speed.
+    pub compact: bool,
+    /// Accept a more robust, slightly slower traversal (no missed edges between triangles).
+    pub robust: bool,
+    /// The scene will be updated often (faster builds).
+    pub dynamic: bool,
+}
+
+impl SceneFlags {
+    fn raw(self) -> rtc::RTCSceneFlags {
+        let mut f = rtc::RTCSceneFlags_RTC_SCENE_FLAG_NONE;
+        if self.compact {
+            f |= rtc::RTCSceneFlags_RTC_SCENE_FLAG_COMPACT;
+        }
+        if self.robust {
+            f |= rtc::RTCSceneFlags_RTC_SCENE_FLAG_ROBUST;
+        }
+        if self.dynamic {
+            f |= rtc::RTCSceneFlags_RTC_SCENE_FLAG_DYNAMIC;
+        }
+        f
+    }
+}
+
+/// The coherence hint passed with a ray stream (`RTC_INTERSECT_CONTEXT_FLAG_*`).
+///
+/// Embree cuts coherent streams into SoA packets, which pays only when the rays of a packet
+/// really travel together (camera rays, tight clusters); `rtcIntersect1` ignores the flag.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StreamFlag {
+    /// Rays of the stream are coherent: Embree traces them as packets.
+    Coherent,
+    /// Rays are incoherent: Embree traces them one by one inside the stream call.
+    Incoherent,
+}
+
+fn context(flag: StreamFlag) -> rtc::RTCIntersectContext {
+    let mut ctx = rtc::rtc_init_intersect_context();
+    ctx.flags = match flag {
+        StreamFlag::Coherent => rtc::RTCIntersectContextFlags_RTC_INTERSECT_CONTEXT_FLAG_COHERENT,
+        StreamFlag::Incoherent => {
+            rtc::RTCIntersectContextFlags_RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT
+        }
+    };
+    ctx
+}
+
+/// Owns an `RTCScene` handle.
+struct RawScene(rtc::RTCScene);
+
+impl Drop for RawScene {
+    fn drop(&mut self) {
+        // SAFETY: the handle is valid and owned; the device outlives it (held alongside).
+        unsafe { rtc::rtcReleaseScene(self.0) };
+    }
+}
+
+// SAFETY: Embree scenes may be built on one thread and queried concurrently from many once
+// committed; the builder is only mutated through `&mut self`.
+unsafe impl Send for RawScene {}
+// SAFETY: queries on a committed scene are thread-safe (Embree guarantees it); the builder
+// exposes no `&self` mutation.
+unsafe impl Sync for RawScene {}
+
+/// A scene being assembled: attach geometry, then [`commit`](SceneBuilder::commit).
+pub struct SceneBuilder {
+    device: Device,
+    raw: RawScene,
+}
+
+impl SceneBuilder {
+    /// A new empty scene on `device` with the given build quality and flags.
+    pub fn new(
+        device: &Device,
+        quality: BuildQuality,
+        flags: SceneFlags,
+    ) -> Result<SceneBuilder, EmbreeError> {
+        // SAFETY: valid device handle.
+        let raw = unsafe { rtc::rtcNewScene(device.inner.raw) };
+        device.check("rtcNewScene")?;
+        if raw.is_null() {
+            return Err(EmbreeError {
+                code: "RTC_ERROR_UNKNOWN",
+                message: "rtcNewScene returned null".into(),
+            });
+        }
+        let raw = RawScene(raw);
+        // SAFETY: valid scene handle; invalid values are reported through the error callback.
+        unsafe {
+            rtc::rtcSetSceneBuildQuality(raw.0, quality.raw());
+            rtc::rtcSetSceneFlags(raw.0, flags.raw());
+        }
+        device.check("rtcSetSceneBuildQuality/rtcSetSceneFlags")?;
+        Ok(SceneBuilder {
+            device: device.clone(),
+            raw,
+        })
+    }
+
+    /// Attaches a triangle mesh, copying `positions` and `indices` into Embree-allocated buffers
+    /// (which Embree pads for its 16-byte vertex loads). Returns the geometry id.
+    ///
+    /// Indices are not validated here; callers pass meshes that the scene loader checked.
+    pub fn attach_triangles(
+        &mut self,
+        positions: &[[f32; 3]],
+        indices: &[[u32; 3]],
+    ) -> Result<u32, EmbreeError> {
+        let dev = self.device.inner.raw;
+        // SAFETY: valid device; the new geometry is released below after attaching (the scene
+        // keeps its own reference).
+        let geom =
+            unsafe { rtc::rtcNewGeometry(dev, rtc::RTCGeometryType_RTC_GEOMETRY_TYPE_TRIANGLE) };
+        self.device.check("rtcNewGeometry")?;
+        let result = (|| {
+            // SAFETY: `geom` is a valid triangle geometry; Embree allocates `count * stride`
+            // bytes (plus padding) and returns a pointer to them, or null on error.
+            let vptr = unsafe {
+                rtc::rtcSetNewGeometryBuffer(
+                    geom,
+                    rtc::RTCBufferType_RTC_BUFFER_TYPE_VERTEX,
+                    0,
+                    rtc::RTCFormat_RTC_FORMAT_FLOAT3,
+                    12,
+                    positions.len(),
+                )
+            } as *mut [f32; 3];
+            self.device.check("rtcSetNewGeometryBuffer(vertex)")?;
+            // SAFETY: as above, for the index buffer.
+            let iptr = unsafe {
+                rtc::rtcSetNewGeometryBuffer(
+                    geom,
+                    rtc::RTCBufferType_RTC_BUFFER_TYPE_INDEX,
+                    0,
+                    rtc::RTCFormat_RTC_FORMAT_UINT3,
+                    12,
+                    indices.len(),
+                )
+            } as *mut [u32; 3];
+            self.device.check("rtcSetNewGeometryBuffer(index)")?;
+            if (vptr.is_null() && !positions.is_empty()) || (iptr.is_null() && !indices.is_empty())
+            {
+                return Err(EmbreeError {
+                    code: "RTC_ERROR_OUT_OF_MEMORY",
+                    message: "rtcSetNewGeometryBuffer returned null".into(),
+                });
+            }
+            if !positions.is_empty() {
+                // SAFETY: Embree allocated room for exactly `positions.len()` float3 elements
+                // (stride 12) and the regions cannot overlap our slice.
+                unsafe { std::ptr::copy_nonoverlapping(positions.as_ptr(), vptr, positions.len()) };
+            }
+            if !indices.is_empty() {
+                // SAFETY: as above for `indices.len()` uint3 elements.
+                unsafe { std::ptr::copy_nonoverlapping(indices.as_ptr(), iptr, indices.len()) };
+            }
+            // SAFETY: valid geometry and scene handles.
+            let id = unsafe {
+                rtc::rtcCommitGeometry(geom);
+                rtc::rtcAttachGeometry(self.raw.0, geom)
+            };
+            self.device.check("rtcCommitGeometry/rtcAttachGeometry")?;
+            Ok(id)
+        })();
+        // SAFETY: drop our reference; the scene holds its own if attaching succeeded.
+        unsafe { rtc::rtcReleaseGeometry(geom) };
+        result
+    }
+
+    /// Sets the build quality of the scene's acceleration structure after creation.
+    pub fn set_build_quality(&mut self, quality: BuildQuality) -> Result<(), EmbreeError> {
+        // SAFETY: valid scene; bad values are reported through the error callback.
+        unsafe { rtc::rtcSetSceneBuildQuality(self.raw.0, quality.raw()) };
+        self.device.check("rtcSetSceneBuildQuality")
+    }
+
+    /// Builds the acceleration structure and returns the queryable scene.
+    pub fn commit(self) -> Result<Scene, EmbreeError> {
+        // SAFETY: valid scene handle.
+        unsafe { rtc::rtcCommitScene(self.raw.0) };
+        self.device.check("rtcCommitScene")?;
+        Ok(Scene {
+            raw: self.raw,
+            device: self.device,
+        })
+    }
+}
+
+/// A committed Embree scene. Queries take `&self` and are safe from many threads at once.
+pub struct Scene {
+    // Field order: the scene is released before the device.
+    raw: RawScene,
+    device: Device,
+}
+
+/// Largest stream handed to Embree in one call (`M` is an `unsigned int`).
+const MAX_STREAM: usize = 1 << 30;
+
+impl Scene {
+    /// The device this scene was created on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Closest hit of one ray (`rtcIntersect1`).
+    #[inline]
+    pub fn intersect1(&self, rayhit: &mut RayHit) {
+        let mut ctx = context(StreamFlag::Incoherent);
+        // SAFETY: `RayHit` has `RTCRayHit`'s layout and alignment (checked at compile time in
+        // `ray.rs`); the scene is committed and `ctx` lives for the call.
+        unsafe {
+            rtc::rtcIntersect1(
+                self.raw.0,
+                &mut ctx,
+                rayhit as *mut RayHit as *mut rtc::RTCRayHit,
+            )
+        };
+    }
+
+    /// Occlusion of one ray (`rtcOccluded1`): sets `tfar = -inf` if something blocks it.
+    #[inline]
+    pub fn occluded1(&self, ray: &mut Ray) {
+        let mut ctx = context(StreamFlag::Incoherent);
+        // SAFETY: `Ray` has `RTCRay`'s layout and alignment; scene committed.
+        unsafe { rtc::rtcOccluded1(self.raw.0, &mut ctx, ray as *mut Ray as *mut rtc::RTCRay) };
+    }
+
+    /// Closest hits of a stream of rays (`rtcIntersect1M`). Embree may process them in any
+    /// order internally; each record's result stays in its own slot.
+    pub fn intersect_stream(&self, rays: &mut [RayHit], flag: StreamFlag) {
+        let mut ctx = context(flag);
+        for chunk in rays.chunks_mut(MAX_STREAM) {
+            // SAFETY: `chunk` is a valid, 16-byte aligned array of `RTCRayHit`-layout records of
+            // length <= 2^30 with stride 80; scene committed.
+            unsafe {
+                rtc::rtcIntersect1M(
+                    self.raw.0,
+                    &mut ctx,
+                    chunk.as_mut_ptr() as *mut rtc::RTCRayHit,
+                    chunk.len() as u32,
+                    std::mem::size_of::<RayHit>(),
+                )
+            };
+        }
+    }
+
+    /// Occlusion of a stream of rays (`rtcOccluded1M`).
+    pub fn occluded_stream(&self, rays: &mut [Ray], flag: StreamFlag) {
+        let mut ctx = context(flag);
+        for chunk in rays.chunks_mut(MAX_STREAM) {
+            // SAFETY: as in `intersect_stream`, for `RTCRay`-layout records of stride 48.
+            unsafe {
+                rtc::rtcOccluded1M(
+                    self.raw.0,
+                    &mut ctx,
+                    chunk.as_mut_ptr() as *mut rtc::RTCRay,
+                    chunk.len() as u32,
+                    std::mem::size_of::<Ray>(),
+                )
+            };
+        }
+    }
+
+    /// `Err` if any Embree call on this scene's device failed since the last check
+    /// (queries report invalid arguments through the callback, not a return value).
+    pub fn check(&self) -> Result<(), EmbreeError> {
+        self.device.check("query")
+    }
+}

@@ -1,0 +1,4 @@
+//! The `clustray` command-line renderer.
+fn main() {
+    println!("clustray");
+}

@@ -1,0 +1,43 @@
+//! The scene as every backend and the renderer see it: one indexed triangle mesh with a material
+//! per triangle, the emissive triangles, a camera and an environment.
+
+mod camera;
+mod load;
+mod material;
+mod mesh;
+mod sidecar;
+
+pub use camera::CameraDesc;
+pub use load::{load_obj, LoadOptions, SceneError};
+pub use material::{Material, MaterialKind};
+pub use mesh::{Aabb, Mesh};
+pub use sidecar::{Sidecar, SidecarError};
+
+use glam::Vec3;
+
+/// A loaded scene, ready for a backend to build over.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The geometry.
+    pub mesh: Mesh,
+    /// Materials; `mesh.material_ids` index into this.
+    pub materials: Vec<Material>,
+    /// Camera (from the sidecar, or framing the bounds).
+    pub camera: CameraDesc,
+    /// Radiance arriving from directions that hit nothing.
+    pub environment: Vec3,
+    /// Warnings collected while loading (unsupported MTL statements, missing MTL...).
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Indices of triangles whose material emits light and whose area is non-zero.
+    pub fn emissive_triangles(&self) -> Vec<u32> {
+        (0..self.mesh.triangle_count() as u32)
+            .filter(|&t| {
+                let m = &self.materials[self.mesh.material_ids[t as usize] as usize];
+                m.emission.max_element() > 0.0 && self.mesh.triangle_area(t as usize) > 0.0
+            })
+            .collect()
+    }
+}
