@@ -1,0 +1,215 @@
+//! Cluster keys: quantised direction (cube-map cells of about epsilon degrees) and origin
+//! (Morton-ordered uniform grid).
+
+use crate::scene::Aabb;
+use glam::Vec3;
+
+/// The user's clustering knobs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClusterParams {
+    /// Width of a direction cell in degrees (epsilon), in (0, 90].
+    pub angle_deg: f32,
+    /// Origin grid resolution per axis; 0 derives it from the ray count.
+    pub cells: u32,
+    /// Clusters larger than this are split (thread balance, Embree stream size).
+    pub max_cluster: u32,
+    /// Consecutive clusters smaller than this are merged with their Morton neighbours.
+    pub min_cluster: u32,
+}
+
+impl Default for ClusterParams {
+    fn default() -> Self {
+        ClusterParams {
+            angle_deg: 10.0,
+            cells: 0,
+            max_cluster: 1024,
+            min_cluster: 16,
+        }
+    }
+}
+
+impl ClusterParams {
+    /// Checks the knobs, naming the bad value.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.angle_deg.is_finite() && self.angle_deg > 0.0 && self.angle_deg <= 90.0) {
+            return Err(format!(
+                "--cluster-angle {} must be in (0, 90] degrees",
+                self.angle_deg
+            ));
+        }
+        if self.cells > 1024 {
+            return Err(format!(
+                "--cluster-cells {} must be at most 1024 (0 = derive from the scene)",
+                self.cells
+            ));
+        }
+        if self.max_cluster == 0 || self.min_cluster > self.max_cluster {
+            return Err(format!(
+                "cluster size limits min {} / max {} are inconsistent",
+                self.min_cluster, self.max_cluster
+            ));
+        }
+        Ok(())
+    }
+
+    /// Direction cells per cube-face edge for this epsilon.
+    pub fn dir_cells_per_face(&self) -> u32 {
+        ((90.0 / self.angle_deg).ceil() as u32).clamp(1, 1024)
+    }
+
+    /// Origin grid resolution for a stream of `rays` rays: the explicit value, or about one
+    /// origin cell per 4096 rays per direction cell (so clusters are big enough to share work),
+    /// clamped to [1, 128].
+    pub fn origin_cells_for(&self, rays: usize) -> u32 {
+        if self.cells > 0 {
+            return self.cells;
+        }
+        let dir_cells = 6 * self.dir_cells_per_face().pow(2) as usize;
+        let per_cell = (rays / dir_cells.max(1)) as f64 / 256.0;
+        (per_cell.cbrt().ceil() as u32).clamp(1, 128)
+    }
+}
+
+/// Spreads the low 10 bits of `v` to every third bit.
+#[inline]
+fn part1by2(v: u32) -> u32 {
+    let mut x = v & 0x3ff;
+    x = (x | (x << 16)) & 0x030000ff;
+    x = (x | (x << 8)) & 0x0300f00f;
+    x = (x | (x << 4)) & 0x030c30c3;
+    x = (x | (x << 2)) & 0x09249249;
+    x
+}
+
+/// 30-bit Morton code of a 10-bit-per-axis cell.
+#[inline]
+pub fn morton3(x: u32, y: u32, z: u32) -> u32 {
+    part1by2(x) | (part1by2(y) << 1) | (part1by2(z) << 2)
+}
+
+/// Computes cluster keys for rays of one stream.
+#[derive(Clone, Copy, Debug)]
+pub struct KeyBuilder {
+    n_dir: u32,
+    grid: u32,
+    origin_bits: u32,
+    min: Vec3,
+    inv_cell: Vec3,
+}
+
+impl KeyBuilder {
+    /// A key builder for the given parameters, scene bounds and stream size.
+    pub fn new(params: &ClusterParams, bounds: &Aabb, rays: usize) -> KeyBuilder {
+        let grid = params.origin_cells_for(rays).max(1);
+        let ext = bounds.extent().max(Vec3::splat(1e-20));
+        let min = if bounds.is_empty() {
+            Vec3::ZERO
+        } else {
+            bounds.min
+        };
+        KeyBuilder {
+            n_dir: params.dir_cells_per_face(),
+            grid,
+            origin_bits: 3 * (32 - (grid - 1).leading_zeros()),
+            min,
+            inv_cell: Vec3::splat(grid as f32) / ext,
+        }
+    }
+
+    /// Number of significant bits in the keys this builder produces.
+    pub fn key_bits(&self) -> u32 {
+        let dir_cells = 6 * self.n_dir * self.n_dir;
+        self.origin_bits + (32 - (dir_cells - 1).leading_zeros())
+    }
+
+    /// Origin grid resolution per axis.
+    pub fn grid(&self) -> u32 {
+        self.grid
+    }
+
+    /// Direction cells per cube-face edge.
+    pub fn dir_cells_per_face(&self) -> u32 {
+        self.n_dir
+    }
+
+    /// Index of the direction cell holding `d` (not necessarily normalised). Non-finite or zero
+    /// directions land in cell 0.
+    #[inline]
+    pub fn dir_cell(&self, d: Vec3) -> u32 {
+        let a = d.abs();
+        // Major axis picks the face; the two others are the face coordinates in [-1, 1].
+        let (face, u, v, m) = if a.x >= a.y && a.x >= a.z {
+            (if d.x >= 0.0 { 0 } else { 1 }, d.y, d.z, a.x)
+        } else if a.y >= a.z {
+            (if d.y >= 0.0 { 2 } else { 3 }, d.z, d.x, a.y)
+        } else {
+            (if d.z >= 0.0 { 4 } else { 5 }, d.x, d.y, a.z)
+        };
+        if !(m > 0.0) || !m.is_finite() {
+            return 0;
+        }
+        // Equal-angle warp: atan(u/m) in [-pi/4, pi/4] -> [0, 1).
+        let n = self.n_dir as f32;
+        let q = |c: f32| {
+            let t = (c / m).atan() * (2.0 / std::f32::consts::PI) * 0.5 + 0.5;
+            ((t * n) as u32).min(self.n_dir - 1)
+        };
+        (face * self.n_dir + q(u)) * self.n_dir + q(v)
+    }
+
+    /// Morton index of the origin cell holding `p` (clamped into the grid; NaN → cell 0).
+    #[inline]
+    pub fn origin_cell(&self, p: Vec3) -> u32 {
+        let c = (p - self.min) * self.inv_cell;
+        let g = (self.grid - 1) as f32;
+        // `as u32` saturates and maps NaN to 0.
+        let q = |x: f32| x.clamp(0.0, g) as u32;
+        morton3(q(c.x), q(c.y), q(c.z))
+    }
+
+    /// The packed key: direction cell in the high bits, origin Morton code in the low bits.
+    #[inline]
+    pub fn key(&self, org: Vec3, dir: Vec3) -> u64 {
+        ((self.dir_cell(dir) as u64) << self.origin_bits) | self.origin_cell(org) as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn direction_cells_cover_epsilon() {
+        let p = ClusterParams {
+            angle_deg: 10.0,
+            ..Default::default()
+        };
+        let kb = KeyBuilder::new(&p, &Aabb::EMPTY, 1000);
+        assert_eq!(kb.dir_cells_per_face(), 9);
+        // Two directions 1 degree apart share a cell most of the time; 30 degrees never.
+        let a = Vec3::new(0.05, 0.1, 1.0).normalize();
+        let rot = glam::Quat::from_rotation_y(30f32.to_radians());
+        assert_ne!(kb.dir_cell(a), kb.dir_cell(rot * a));
+        // Every cell index in range, including degenerate input.
+        for d in [
+            Vec3::X,
+            -Vec3::X,
+            Vec3::Y,
+            -Vec3::Y,
+            Vec3::Z,
+            -Vec3::Z,
+            Vec3::ZERO,
+        ] {
+            assert!(kb.dir_cell(d) < 6 * 81);
+        }
+        assert_eq!(kb.dir_cell(Vec3::NAN), 0);
+    }
+
+    #[test]
+    fn morton_interleaves() {
+        assert_eq!(morton3(1, 0, 0), 1);
+        assert_eq!(morton3(0, 1, 0), 2);
+        assert_eq!(morton3(0, 0, 1), 4);
+        assert_eq!(morton3(1023, 1023, 1023), (1 << 30) - 1);
+    }
+}

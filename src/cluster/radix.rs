@@ -1,0 +1,106 @@
+//! Parallel, stable LSD radix sort of (key, value) pairs on the key's low `bits` bits.
+//!
+//! Each pass: every chunk of the input counts its digits (in parallel); a prefix sum over
+//! (digit, chunk) gives each chunk a disjoint output segment per digit; the output slice is cut
+//! into those segments with `split_at_mut`, so every chunk scatters into its own segments in
+//! parallel without `unsafe`. Stability makes the result independent of the chunking.
+
+use rayon::prelude::*;
+
+const DIGIT_BITS: u32 = 8;
+const BUCKETS: usize = 1 << DIGIT_BITS;
+/// Below this many pairs per chunk, parallel chunks cost more than they save.
+const MIN_CHUNK: usize = 1 << 14;
+
+/// Sorts `pairs` by `key & ((1 << bits) - 1)`, stably. `bits` up to 64.
+pub fn radix_sort_pairs(pairs: &mut Vec<(u64, u32)>, bits: u32) {
+    let n = pairs.len();
+    if n <= 1 || bits == 0 {
+        return;
+    }
+    let passes = bits.min(64).div_ceil(DIGIT_BITS);
+    let threads = rayon::current_num_threads().max(1);
+    let chunk = n.div_ceil(threads * 2).max(MIN_CHUNK);
+    let mut scratch: Vec<(u64, u32)> = vec![(0, 0); n];
+    let mut src = std::mem::take(pairs);
+    for pass in 0..passes {
+        let shift = pass * DIGIT_BITS;
+        let digit = |k: u64| ((k >> shift) as usize) & (BUCKETS - 1);
+        let counts: Vec<[usize; BUCKETS]> = src
+            .par_chunks(chunk)
+            .map(|c| {
+                let mut h = [0usize; BUCKETS];
+                for &(k, _) in c {
+                    h[digit(k)] += 1;
+                }
+                h
+            })
+            .collect();
+        if counts.iter().all(|h| h[digit(src[0].0)] == src_len(h)) {
+            // Every pair has the same digit in this pass: nothing moves.
+            continue;
+        }
+        // Cut the destination into (digit-major, chunk-minor) segments.
+        let mut segments: Vec<Vec<&mut [(u64, u32)]>> = (0..counts.len())
+            .map(|_| Vec::with_capacity(BUCKETS))
+            .collect();
+        let mut rest: &mut [(u64, u32)] = &mut scratch;
+        for d in 0..BUCKETS {
+            for (c, h) in counts.iter().enumerate() {
+                let (seg, tail) = std::mem::take(&mut rest).split_at_mut(h[d]);
+                segments[c].push(seg);
+                rest = tail;
+            }
+        }
+        src.par_chunks(chunk)
+            .zip(segments.par_iter_mut())
+            .for_each(|(c, segs)| {
+                let mut cursor = [0usize; BUCKETS];
+                for &p in c {
+                    let d = digit(p.0);
+                    segs[d][cursor[d]] = p;
+                    cursor[d] += 1;
+                }
+            });
+        std::mem::swap(&mut src, &mut scratch);
+    }
+    *pairs = src;
+}
+
+fn src_len(h: &[usize; BUCKETS]) -> usize {
+    h.iter().sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sorts_stably_like_std() {
+        let mut x: u64 = 0x9E3779B97F4A7C15;
+        let mut pairs: Vec<(u64, u32)> = (0..100_000u32)
+            .map(|i| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x % 5000, i)
+            })
+            .collect();
+        let mut expect = pairs.clone();
+        expect.sort_by_key(|p| p.0); // stable
+        radix_sort_pairs(&mut pairs, 13);
+        assert_eq!(pairs, expect);
+    }
+
+    #[test]
+    fn degenerate_inputs() {
+        let mut empty: Vec<(u64, u32)> = vec![];
+        radix_sort_pairs(&mut empty, 32);
+        let mut same = vec![(7u64, 3u32), (7, 1), (7, 2)];
+        radix_sort_pairs(&mut same, 64);
+        assert_eq!(same, vec![(7, 3), (7, 1), (7, 2)]);
+        let mut wide = vec![(u64::MAX, 0u32), (0, 1), (1 << 63, 2)];
+        radix_sort_pairs(&mut wide, 64);
+        assert_eq!(wide, vec![(0, 1), (1 << 63, 2), (u64::MAX, 0)]);
+    }
+}
