@@ -9,9 +9,14 @@
 //! [`backend`] (the tracing trait, with Embree and pure-Rust BVH implementations) → [`scene`]
 //! (meshes, materials, loading).
 #![warn(missing_docs)]
+// `!(x > 0.0)` is used on purpose: it is true for NaN, which must be rejected too.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod backend;
+pub mod bvh;
 pub mod cluster;
 pub mod embree;
+pub mod image_io;
 pub mod ray;
+pub mod render;
 pub mod scene;

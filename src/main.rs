@@ -1,4 +1,7 @@
-//! The `clustray` command-line renderer.
+//! The `clustray` command-line renderer and benchmark driver.
+
+mod cli;
+
 fn main() {
-    println!("clustray");
+    std::process::exit(cli::main());
 }

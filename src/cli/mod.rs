@@ -1,0 +1,71 @@
+//! Command-line interface: `clustray render | bench | gen-scene`.
+//!
+//! Exit status: 0 success, 1 failure while working (bad scene, I/O), 2 bad parameters
+//! (rejected before any work starts).
+
+mod output;
+mod render;
+
+use clap::{Parser, Subcommand};
+
+/// clustray: a CPU ray-stream tracer that traces secondary rays cluster by cluster.
+#[derive(Parser, Debug)]
+#[command(name = "clustray", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render a scene to PNG (and optionally a multi-layer EXR).
+    Render(render::RenderArgs),
+}
+
+/// An error with the process exit status it maps to.
+pub struct CliError {
+    /// 1 = failure while working, 2 = bad parameter.
+    pub status: i32,
+    /// One-line message.
+    pub message: String,
+}
+
+impl CliError {
+    /// A bad parameter (exit status 2).
+    pub fn usage(message: impl Into<String>) -> CliError {
+        CliError {
+            status: 2,
+            message: message.into(),
+        }
+    }
+
+    /// A failure while working (exit status 1).
+    pub fn failed(message: impl Into<String>) -> CliError {
+        CliError {
+            status: 1,
+            message: message.into(),
+        }
+    }
+}
+
+/// Runs the CLI and returns the exit status.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    let result = match cli.command {
+        Command::Render(args) => render::run(args),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("clustray: error: {}", e.message);
+            e.status
+        }
+    }
+}

@@ -1,0 +1,259 @@
+//! `clustray render`: load a scene, render it with the wavefront integrator, write PNG/EXR.
+
+use super::CliError;
+use clap::Args;
+use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
+use clustray::backend::Backend;
+use clustray::cluster::{ClusterParams, Order};
+use clustray::embree::Device;
+use clustray::render::{render, RenderSettings, RenderStats};
+use clustray::scene::{load_obj, LoadOptions, Sidecar};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `clustray render`.
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Scene file (Wavefront OBJ; its MTL and an optional `.toml` sidecar beside it).
+    pub scene: PathBuf,
+    /// Image width in pixels (default: the sidecar's, else 512).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height in pixels (default: the sidecar's, else 512).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 16)]
+    pub spp: u32,
+    /// Maximum scattering events per path (0 = emitters only, 1 = direct light only).
+    #[arg(long, default_value_t = 8)]
+    pub max_depth: u32,
+    /// Ray order of every depth: generation, random or clustered.
+    #[arg(long, default_value = "clustered")]
+    pub order: Order,
+    /// Direction-cell width epsilon in degrees, (0, 90].
+    #[arg(long, default_value_t = 10.0)]
+    pub cluster_angle: f32,
+    /// Origin grid cells per axis (0 = derive from the ray count).
+    #[arg(long, default_value_t = 0)]
+    pub cluster_cells: u32,
+    /// Largest cluster; larger ones are split.
+    #[arg(long, default_value_t = 1024)]
+    pub max_cluster: u32,
+    /// Tracing backend: embree.
+    #[arg(long, default_value = "embree")]
+    pub backend: String,
+    /// How Embree is given each cluster: auto, coherent-stream, incoherent-stream, single.
+    #[arg(long, default_value = "auto")]
+    pub embree_mode: String,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Most paths in flight per pass (bounds memory, about 0.5 KiB each).
+    #[arg(long, default_value_t = 1 << 20)]
+    pub max_paths: usize,
+    /// Output PNG (sRGB beauty).
+    #[arg(long, default_value = "out.png")]
+    pub out: PathBuf,
+    /// Also write a multi-layer OpenEXR (beauty, the four light layers, albedo, normal, depth).
+    #[arg(long)]
+    pub exr: Option<PathBuf>,
+    /// No progress bar and no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// An output path must be in an existing, writable directory; checked before rendering.
+fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "{flag} {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    if path.is_dir() {
+        return Err(CliError::usage(format!(
+            "{flag} {} is a directory",
+            path.display()
+        )));
+    }
+    let probe = dir.join(format!(".clustray-probe-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(CliError::usage(format!(
+            "{flag} {}: directory {} is not writable ({e})",
+            path.display(),
+            dir.display()
+        ))),
+    }
+}
+
+/// Runs `clustray render`.
+pub fn run(a: RenderArgs) -> Result<(), CliError> {
+    let embree_mode = EmbreeMode::parse(&a.embree_mode).ok_or_else(|| {
+        CliError::usage(format!(
+            "--embree-mode {}: expected auto, coherent-stream, incoherent-stream or single",
+            a.embree_mode
+        ))
+    })?;
+    if a.backend != "embree" {
+        return Err(CliError::usage(format!(
+            "--backend {}: expected embree",
+            a.backend
+        )));
+    }
+    if a.threads == Some(0) || a.threads.is_some_and(|t| t > 4096) {
+        return Err(CliError::usage("--threads must be between 1 and 4096"));
+    }
+    // Fill size from the sidecar when not given, then validate everything before working.
+    let sidecar = Sidecar::load(&Sidecar::path_for(&a.scene))
+        .map_err(|e| CliError::failed(e.to_string()))?
+        .unwrap_or_default();
+    let settings = RenderSettings {
+        width: a.width.or(sidecar.width).unwrap_or(512),
+        height: a.height.or(sidecar.height).unwrap_or(512),
+        spp: a.spp,
+        max_depth: a.max_depth,
+        order: a.order,
+        cluster: ClusterParams {
+            angle_deg: a.cluster_angle,
+            cells: a.cluster_cells,
+            max_cluster: a.max_cluster,
+            ..ClusterParams::default()
+        },
+        seed: a.seed,
+        max_paths: a.max_paths,
+        ..RenderSettings::default()
+    };
+    settings.validate().map_err(CliError::usage)?;
+    check_output(&a.out, "--out")?;
+    if let Some(exr) = &a.exr {
+        check_output(exr, "--exr")?;
+    }
+    if !a.scene.is_file() {
+        return Err(CliError::usage(format!(
+            "{}: scene file not found",
+            a.scene.display()
+        )));
+    }
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| CliError::failed(format!("cannot start worker threads: {e}")))?;
+    pool.install(|| render_with(&a, &settings, embree_mode))
+}
+
+fn render_with(
+    a: &RenderArgs,
+    settings: &RenderSettings,
+    mode: EmbreeMode,
+) -> Result<(), CliError> {
+    let t_load = Instant::now();
+    let scene =
+        load_obj(&a.scene, &LoadOptions::default()).map_err(|e| CliError::failed(e.to_string()))?;
+    for w in &scene.warnings {
+        eprintln!("clustray: warning: {w}");
+    }
+    let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
+    let backend: Box<dyn Backend> = Box::new(
+        EmbreeBackend::new(&device, &scene.mesh, mode)
+            .map_err(|e| CliError::failed(e.to_string()))?,
+    );
+    let load_s = t_load.elapsed().as_secs_f64();
+    if scene.emissive_triangles().is_empty() && scene.environment.max_element() <= 0.0 {
+        eprintln!(
+            "clustray: warning: {}: no emitter and a black environment: the image will be black",
+            a.scene.display()
+        );
+    }
+
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} pass {pos}/{len} [{elapsed_precise}] {bar:40}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let (film, stats) = render(&scene, backend.as_ref(), settings, &mut |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })
+    .map_err(CliError::usage)?;
+    bar.finish_and_clear();
+
+    super::output::write_outputs(&film, &a.out, a.exr.as_deref())?;
+    if !a.quiet {
+        print_summary(a, &scene, settings, &stats, load_s);
+    }
+    Ok(())
+}
+
+fn print_summary(
+    a: &RenderArgs,
+    scene: &clustray::scene::Scene,
+    s: &RenderSettings,
+    stats: &RenderStats,
+    load_s: f64,
+) {
+    let rays = stats.total_rays();
+    println!(
+        "rendered {} ({} triangles) {}x{} at {} spp, order {}, backend {}: {:.2} s, {} rays, {:.2} Mrays/s (scene load + build {:.2} s)",
+        a.scene.display(),
+        scene.mesh.triangle_count(),
+        s.width,
+        s.height,
+        s.spp,
+        s.order.as_str(),
+        a.backend,
+        stats.seconds,
+        rays,
+        rays as f64 / stats.seconds / 1e6,
+        load_s
+    );
+    println!("depth       rays     shadow   clusters  mean  max   order ms  trace ms  shade ms");
+    for (d, ds) in stats.depths.iter().enumerate() {
+        println!(
+            "{d:5} {:10} {:10} {:10} {:5.0} {:4} {:10.1} {:9.1} {:9.1}",
+            ds.rays,
+            ds.shadow_rays,
+            ds.clusters,
+            if ds.clusters > 0 {
+                ds.rays as f64 / ds.clusters as f64
+            } else {
+                0.0
+            },
+            ds.max_cluster,
+            ds.order_s * 1e3,
+            ds.trace_s * 1e3,
+            ds.shade_s * 1e3
+        );
+    }
+    let (o, t, sh) = stats.stage_seconds();
+    println!(
+        "total: ordering {:.1} ms, tracing {:.1} ms, shading {:.1} ms; {} pass(es)",
+        o * 1e3,
+        t * 1e3,
+        sh * 1e3,
+        stats.passes
+    );
+    println!("wrote {}", a.out.display());
+    if let Some(e) = &a.exr {
+        println!("wrote {}", e.display());
+    }
+}

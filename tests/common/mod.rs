@@ -1,0 +1,51 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
+use clustray::embree::Device;
+use clustray::scene::{load_obj, LoadOptions, Scene};
+use std::path::{Path, PathBuf};
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The bundled Cornell box.
+pub fn cornell() -> Scene {
+    load_obj(
+        &root().join("scenes/cornell-box.obj"),
+        &LoadOptions::default(),
+    )
+    .expect("load")
+}
+
+/// Unzips `../shared/scenes/NAME.zip` once into `target/scenes/NAME/` and returns that dir.
+pub fn shared_scene_dir(name: &str) -> PathBuf {
+    let zip = root().join("../shared/scenes").join(format!("{name}.zip"));
+    let dir = root().join("target/scenes").join(name);
+    let marker = dir.join(".unzipped");
+    if !marker.exists() {
+        std::fs::create_dir_all(&dir).expect("create scene dir");
+        let st = std::process::Command::new("unzip")
+            .args(["-o", "-q"])
+            .arg(&zip)
+            .arg("-d")
+            .arg(&dir)
+            .status()
+            .expect("the `unzip` command is needed (apt-get install unzip)");
+        assert!(st.success(), "unzip {} failed", zip.display());
+        std::fs::write(&marker, b"").expect("marker");
+    }
+    dir
+}
+
+/// Loads a scene file.
+pub fn load(path: &Path) -> Scene {
+    load_obj(path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// An Embree backend over `scene`.
+pub fn embree(scene: &Scene, mode: EmbreeMode) -> EmbreeBackend {
+    EmbreeBackend::new(&Device::new().expect("device"), &scene.mesh, mode).expect("embree")
+}

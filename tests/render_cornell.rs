@@ -1,0 +1,144 @@
+//! The wavefront renderer on the bundled Cornell box.
+
+mod common;
+
+use clustray::backend::embree::EmbreeMode;
+use clustray::cluster::Order;
+use clustray::render::{render, Layer, RenderSettings};
+use glam::Vec3;
+
+fn settings(order: Order) -> RenderSettings {
+    RenderSettings {
+        width: 48,
+        height: 48,
+        spp: 4,
+        max_depth: 4,
+        order,
+        ..Default::default()
+    }
+}
+
+fn mean(px: &[Vec3], x0: u32, x1: u32, y0: u32, y1: u32, w: u32) -> Vec3 {
+    let mut s = Vec3::ZERO;
+    let mut n = 0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            s += px[(y * w + x) as usize];
+            n += 1;
+        }
+    }
+    s / n as f32
+}
+
+#[test]
+fn cornell_box_is_recognisable() {
+    let scene = common::cornell();
+    let be = common::embree(&scene, EmbreeMode::Auto);
+    let s = RenderSettings {
+        spp: 16,
+        ..settings(Order::Clustered)
+    };
+    let (film, _) = render(&scene, &be, &s, &mut |_, _| {}).unwrap();
+    let img = film.beauty_mean();
+    let w = s.width;
+    // Light: top centre.
+    let light = mean(&img, 22, 26, 6, 7, w);
+    // Left wall (red) and right wall (green), at mid height.
+    let left = mean(&img, 1, 4, 20, 28, w);
+    let right = mean(&img, 44, 47, 20, 28, w);
+    assert!(light.min_element() > 1.0, "light {light}");
+    assert!(
+        left.x > 2.0 * left.y && left.x > 2.0 * left.z,
+        "left wall {left}"
+    );
+    assert!(
+        right.y > 1.5 * right.x && right.y > 1.5 * right.z,
+        "right wall {right}"
+    );
+    let total_direct: f32 = film
+        .layer_mean(Layer::Direct)
+        .iter()
+        .map(|v| v.element_sum())
+        .sum();
+    let total_indirect: f32 = film
+        .layer_mean(Layer::Indirect)
+        .iter()
+        .map(|v| v.element_sum())
+        .sum();
+    assert!(total_direct > 0.0 && total_indirect > 0.0);
+}
+
+#[test]
+fn orders_give_bit_identical_images() {
+    let scene = common::cornell();
+    let be = common::embree(&scene, EmbreeMode::Auto);
+    let films: Vec<_> = Order::ALL
+        .iter()
+        .map(|&o| render(&scene, &be, &settings(o), &mut |_, _| {}).unwrap().0)
+        .collect();
+    for f in &films[1..] {
+        assert!(f.beauty == films[0].beauty, "beauty differs between orders");
+        assert!(f.layers == films[0].layers);
+        assert!(f.albedo == films[0].albedo && f.normal == films[0].normal);
+        assert!(f.depth == films[0].depth);
+    }
+}
+
+#[test]
+fn thread_counts_and_pass_splits_give_identical_images() {
+    let scene = common::cornell();
+    let be = common::embree(&scene, EmbreeMode::Auto);
+    let run = |threads: usize, max_paths: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let s = RenderSettings {
+            max_paths,
+            ..settings(Order::Clustered)
+        };
+        pool.install(|| render(&scene, &be, &s, &mut |_, _| {}).unwrap().0)
+    };
+    let a = run(1, 1 << 20);
+    let b = run(2, 1 << 20);
+    let c = run(2, 1000); // several passes
+    assert!(a.beauty == b.beauty);
+    assert!(a.beauty == c.beauty);
+}
+
+#[test]
+fn embree_modes_agree() {
+    let scene = common::cornell();
+    let base = {
+        let be = common::embree(&scene, EmbreeMode::Single);
+        render(&scene, &be, &settings(Order::Clustered), &mut |_, _| {})
+            .unwrap()
+            .0
+    };
+    for mode in [
+        EmbreeMode::CoherentStream,
+        EmbreeMode::IncoherentStream,
+        EmbreeMode::Auto,
+    ] {
+        let be = common::embree(&scene, mode);
+        let f = render(&scene, &be, &settings(Order::Clustered), &mut |_, _| {})
+            .unwrap()
+            .0;
+        assert!(f.beauty == base.beauty, "{mode:?}");
+    }
+}
+
+#[test]
+fn layers_sum_to_beauty() {
+    let scene = common::cornell();
+    let be = common::embree(&scene, EmbreeMode::Auto);
+    let (film, _) = render(&scene, &be, &settings(Order::Clustered), &mut |_, _| {}).unwrap();
+    for i in 0..film.pixels() {
+        let sum: Vec3 = (0..4).map(|l| film.layers[l][i]).sum();
+        let b = film.beauty[i];
+        assert!(
+            (sum - b).abs().max_element() <= 1e-4 * b.max_element().max(1.0),
+            "pixel {i}"
+        );
+    }
+}
