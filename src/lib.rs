@@ -15,6 +15,7 @@
 pub mod backend;
 pub mod cluster;
 pub mod embree;
+pub mod image_io;
 pub mod ray;
 pub mod render;
 pub mod scene;
