@@ -5,6 +5,7 @@
 //! queries over *streams* of ray records. The [`StreamKind`] says how the stream was ordered so
 //! the backend can pick its fastest traversal for it; the result never depends on it.
 
+pub mod bvh;
 pub mod embree;
 
 use crate::ray::{Ray, RayHit};

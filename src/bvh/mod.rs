@@ -1,0 +1,361 @@
+//! A pure-Rust BVH over a [`Mesh`]: parallel binned-SAH build collapsed into a 4-wide tree,
+//! single-ray traversal and a cluster (ray-stream) traversal that walks the tree once for a
+//! whole cluster of coherent rays.
+//!
+//! Conventions are Embree's (see [`crate::ray`]): a hit is accepted for `t` in `(tnear, tfar]`,
+//! `u`/`v` weight vertices 1/2, `ng` is Embree's unnormalised `cross(v2 - v0, v0 - v1)`,
+//! `geom_id` 0 and `prim_id` the triangle's index in the mesh. Triangles are both-sided. Ties
+//! between triangles at exactly the same `t` go to the smaller `prim_id`, so every traversal
+//! order gives the same answer bit for bit. Triangles with a non-finite vertex (or a coordinate
+//! beyond Embree's 1.844e18 limit, or an index out of range) are left out of the tree, as
+//! Embree does, and are never hit.
+
+mod builder;
+mod cluster;
+mod single;
+mod tri;
+
+pub use tri::Tri;
+
+use crate::ray::{Ray, RayHit};
+use crate::scene::{Aabb, Mesh};
+use std::time::{Duration, Instant};
+
+/// Child slot value of an empty slot.
+pub const EMPTY_CHILD: u32 = u32::MAX;
+/// Bit set in a child slot that refers to a leaf (the other bits: first triangle index).
+pub const LEAF_BIT: u32 = 1 << 31;
+
+/// A 4-wide BVH node: the child boxes in structure-of-arrays form, so one pass over the
+/// arrays tests a ray against all four children. 128 bytes, cache-line aligned.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Node4 {
+    /// Child box minimum x.
+    pub min_x: [f32; 4],
+    /// Child box minimum y.
+    pub min_y: [f32; 4],
+    /// Child box minimum z.
+    pub min_z: [f32; 4],
+    /// Child box maximum x.
+    pub max_x: [f32; 4],
+    /// Child box maximum y.
+    pub max_y: [f32; 4],
+    /// Child box maximum z.
+    pub max_z: [f32; 4],
+    /// Child slots: an inner node index, [`LEAF_BIT`] | first triangle, or [`EMPTY_CHILD`].
+    pub child: [u32; 4],
+    /// Triangle count of leaf children (0 for inner and empty slots).
+    pub count: [u32; 4],
+}
+
+impl Node4 {
+    /// A node with four empty slots (boxes that no ray enters).
+    pub const EMPTY: Node4 = Node4 {
+        min_x: [f32::INFINITY; 4],
+        min_y: [f32::INFINITY; 4],
+        min_z: [f32::INFINITY; 4],
+        max_x: [f32::NEG_INFINITY; 4],
+        max_y: [f32::NEG_INFINITY; 4],
+        max_z: [f32::NEG_INFINITY; 4],
+        child: [EMPTY_CHILD; 4],
+        count: [0; 4],
+    };
+
+    fn set(&mut self, i: usize, bb: &Aabb, child: u32, count: u32) {
+        if child == EMPTY_CHILD {
+            return;
+        }
+        self.min_x[i] = bb.min.x;
+        self.min_y[i] = bb.min.y;
+        self.min_z[i] = bb.min.z;
+        self.max_x[i] = bb.max.x;
+        self.max_y[i] = bb.max.y;
+        self.max_z[i] = bb.max.z;
+        self.child[i] = child;
+        self.count[i] = count;
+    }
+
+    /// Box of child slot `i` (empty for an empty slot).
+    pub fn child_box(&self, i: usize) -> Aabb {
+        Aabb {
+            min: glam::Vec3::new(self.min_x[i], self.min_y[i], self.min_z[i]),
+            max: glam::Vec3::new(self.max_x[i], self.max_y[i], self.max_z[i]),
+        }
+    }
+}
+
+/// Numbers describing a built BVH.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BvhStats {
+    /// Wall-clock build time (parallel, on rayon's pool).
+    pub build_time: Duration,
+    /// Triangles in the mesh.
+    pub triangles: usize,
+    /// Triangles left out because a vertex is non-finite, too large or out of range.
+    pub invalid_triangles: usize,
+    /// Wide (4-child) nodes.
+    pub nodes: usize,
+    /// Leaves.
+    pub leaves: usize,
+    /// Depth of the deepest leaf in the binary build tree (bounds the wide tree's depth).
+    pub max_depth: u32,
+    /// Bytes of the wide nodes.
+    pub node_bytes: usize,
+    /// Bytes of the reordered triangle array.
+    pub triangle_bytes: usize,
+    /// Node bytes per mesh triangle.
+    pub node_bytes_per_triangle: f64,
+    /// All bytes (nodes and triangles) per mesh triangle.
+    pub bytes_per_triangle: f64,
+    /// SAH cost of the wide tree: sum over inner nodes of `area/root area * C_TRAV` plus over
+    /// leaves of `area/root area * count * C_TRI`, with `C_TRAV = C_TRI = 1`.
+    pub sah_cost: f64,
+}
+
+/// The BVH: wide nodes (root at index 0) and the reordered triangle array the leaves index.
+#[derive(Clone, Debug)]
+pub struct Bvh {
+    nodes: Vec<Node4>,
+    tris: Vec<Tri>,
+    stats: BvhStats,
+}
+
+/// Work counters of one traversal call, added to shared totals once per call.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Rays traced.
+    pub rays: u64,
+    /// Node visits summed over rays.
+    pub nodes_visited: u64,
+    /// Node loads (once per node for a whole cluster).
+    pub node_fetches: u64,
+    /// Ray/triangle tests.
+    pub triangles_tested: u64,
+}
+
+impl Counters {
+    /// Adds `o` into `self`.
+    pub fn add(&mut self, o: &Counters) {
+        self.rays += o.rays;
+        self.nodes_visited += o.nodes_visited;
+        self.node_fetches += o.node_fetches;
+        self.triangles_tested += o.triangles_tested;
+    }
+}
+
+/// Tuning of the cluster traversal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ClusterParams {
+    /// A node reached by fewer active rays than this is finished ray by ray (single-ray
+    /// traversal of the subtree).
+    pub fallback: usize,
+}
+
+impl Default for ClusterParams {
+    fn default() -> Self {
+        ClusterParams { fallback: 8 }
+    }
+}
+
+impl Bvh {
+    /// Builds the BVH over `mesh` (in parallel on rayon's current pool).
+    pub fn build(mesh: &Mesh) -> Bvh {
+        let t0 = Instant::now();
+        let b = builder::build(mesh);
+        let build_time = t0.elapsed();
+        let n = mesh.triangle_count();
+        let node_bytes = b.nodes.len() * std::mem::size_of::<Node4>();
+        let triangle_bytes = b.tris.len() * std::mem::size_of::<Tri>();
+        let per = |x: usize| if n == 0 { 0.0 } else { x as f64 / n as f64 };
+        let mut bvh = Bvh {
+            stats: BvhStats {
+                build_time,
+                triangles: n,
+                invalid_triangles: b.invalid,
+                nodes: b.nodes.len(),
+                leaves: b.leaves,
+                max_depth: b.max_depth,
+                node_bytes,
+                triangle_bytes,
+                node_bytes_per_triangle: per(node_bytes),
+                bytes_per_triangle: per(node_bytes + triangle_bytes),
+                sah_cost: 0.0,
+            },
+            nodes: b.nodes,
+            tris: b.tris,
+        };
+        bvh.stats.sah_cost = bvh.compute_sah();
+        bvh
+    }
+
+    /// Build statistics.
+    pub fn stats(&self) -> &BvhStats {
+        &self.stats
+    }
+
+    /// The wide nodes; the root is index 0.
+    pub fn nodes(&self) -> &[Node4] {
+        &self.nodes
+    }
+
+    /// The reordered triangles that leaves index.
+    pub fn triangles(&self) -> &[Tri] {
+        &self.tris
+    }
+
+    /// Bounds of the whole tree (the union of the root's child boxes).
+    pub fn bounds(&self) -> Aabb {
+        let r = &self.nodes[0];
+        (0..4).fold(Aabb::EMPTY, |a, i| a.union(&r.child_box(i)))
+    }
+
+    fn compute_sah(&self) -> f64 {
+        let root = self.bounds().surface_area() as f64;
+        if !(root > 0.0) {
+            return 0.0;
+        }
+        let mut cost = builder::C_TRAV as f64; // the root node itself
+        for n in &self.nodes {
+            for i in 0..4 {
+                let a = n.child_box(i).surface_area() as f64 / root;
+                match n.child[i] {
+                    EMPTY_CHILD => {}
+                    c if c & LEAF_BIT != 0 => cost += a * n.count[i] as f64 * builder::C_TRI as f64,
+                    _ => cost += a * builder::C_TRAV as f64,
+                }
+            }
+        }
+        cost
+    }
+
+    /// Closest hit of one ray (see the module docs for the conventions).
+    pub fn intersect1(&self, rh: &mut RayHit) {
+        self.intersect_rays::<false>(std::slice::from_mut(rh), &mut Counters::default());
+    }
+
+    /// Occlusion of one ray: `tfar` becomes `-inf` if any triangle lies in `(tnear, tfar]`.
+    pub fn occluded1(&self, ray: &mut Ray) {
+        self.occluded_rays::<false>(std::slice::from_mut(ray), &mut Counters::default());
+    }
+
+    /// Closest hits of `rays`, one single-ray traversal each, counting work into `c` when
+    /// `COUNT`.
+    pub fn intersect_rays<const COUNT: bool>(&self, rays: &mut [RayHit], c: &mut Counters) {
+        let mut stack = single::new_stack();
+        for rh in rays {
+            single::intersect::<COUNT>(self, rh, &mut stack, c);
+        }
+    }
+
+    /// Occlusion of `rays`, one single-ray traversal each, counting work into `c` when
+    /// `COUNT`.
+    pub fn occluded_rays<const COUNT: bool>(&self, rays: &mut [Ray], c: &mut Counters) {
+        let mut stack = single::new_stack();
+        for r in rays {
+            single::occluded::<COUNT>(self, r, &mut stack, c);
+        }
+    }
+
+    /// Closest hits of a cluster of rays in one walk of the tree. Gives exactly the results
+    /// of [`Bvh::intersect1`] on every ray.
+    pub fn intersect_cluster<const COUNT: bool>(
+        &self,
+        rays: &mut [RayHit],
+        params: &ClusterParams,
+        c: &mut Counters,
+    ) {
+        cluster::intersect::<COUNT>(self, rays, params, c);
+    }
+
+    /// Occlusion of a cluster of rays in one walk of the tree. Gives exactly the results of
+    /// [`Bvh::occluded1`] on every ray.
+    pub fn occluded_cluster<const COUNT: bool>(
+        &self,
+        rays: &mut [Ray],
+        params: &ClusterParams,
+        c: &mut Counters,
+    ) {
+        cluster::occluded::<COUNT>(self, rays, params, c);
+    }
+}
+
+/// `min` with SSE `minps` semantics (the second operand when either is NaN), which
+/// vectorises to one instruction.
+#[inline(always)]
+pub(crate) fn fmin(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `max` with SSE `maxps` semantics.
+#[inline(always)]
+pub(crate) fn fmax(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `1 + 2 * gamma(3)`: widening the exit distance by this keeps the slab test conservative
+/// under rounding (Ize 2013, PBRT v3), so no triangle hit is lost to a box test.
+pub(crate) const SLACK: f32 =
+    1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
+/// A ray prepared for slab tests.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RayBox {
+    pub org: [f32; 3],
+    pub inv: [f32; 3],
+    pub neg: [bool; 3],
+    pub tnear: f32,
+}
+
+impl RayBox {
+    #[inline]
+    pub fn new(org: [f32; 3], dir: [f32; 3], tnear: f32) -> RayBox {
+        let inv = [1.0 / dir[0], 1.0 / dir[1], 1.0 / dir[2]];
+        RayBox {
+            org,
+            inv,
+            neg: [
+                inv[0].is_sign_negative(),
+                inv[1].is_sign_negative(),
+                inv[2].is_sign_negative(),
+            ],
+            tnear,
+        }
+    }
+}
+
+/// True when any origin or direction component (or `tnear`/`tfar`) is NaN, or the direction
+/// is zero: such rays are answered "miss" / "not occluded" without traversal.
+#[inline]
+pub(crate) fn ray_is_bad(r: &Ray) -> bool {
+    let v = [
+        r.org_x, r.org_y, r.org_z, r.dir_x, r.dir_y, r.dir_z, r.tnear, r.tfar,
+    ];
+    v.iter().any(|x| x.is_nan()) || (r.dir_x == 0.0 && r.dir_y == 0.0 && r.dir_z == 0.0)
+}
+
+/// Writes a closest hit into the record.
+#[inline]
+pub(crate) fn write_hit(bvh: &Bvh, rh: &mut RayHit, best: &tri::Best) {
+    let Some(tri) = bvh.tris.get(best.idx as usize) else {
+        return;
+    };
+    let ng = tri.ng();
+    rh.ray.tfar = best.t;
+    rh.hit.ng_x = ng[0];
+    rh.hit.ng_y = ng[1];
+    rh.hit.ng_z = ng[2];
+    rh.hit.u = best.u;
+    rh.hit.v = best.v;
+    rh.hit.prim_id = tri.prim;
+    rh.hit.geom_id = 0;
+    rh.hit.inst_id = crate::ray::INVALID_ID;
+}

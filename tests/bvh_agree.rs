@@ -1,0 +1,369 @@
+//! The BVH against Embree ray for ray, and the cluster traversal against the single-ray one.
+
+#[path = "bvh_util.rs"]
+mod util;
+
+use clustray::backend::bvh::{BvhBackend, BvhMode};
+use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
+use clustray::backend::{Backend, StreamKind};
+use clustray::bvh::{Bvh, ClusterParams, Counters};
+use clustray::embree::Device;
+use clustray::ray::{Ray, RayHit};
+use clustray::scene::Mesh;
+use glam::Vec3;
+use util::*;
+
+/// Distance to `prim` along the ray by our own watertight test (for judging ties).
+fn t_on(mesh: &Mesh, r: &Ray, prim: u32) -> Option<f32> {
+    // Trace a one-triangle mesh.
+    let [a, b, c] = mesh.triangle(prim as usize);
+    let one = Mesh {
+        positions: vec![a.into(), b.into(), c.into()],
+        normals: None,
+        indices: vec![[0, 1, 2]],
+        material_ids: vec![0],
+    };
+    let mut rh = RayHit::new(*r);
+    rh.ray.tfar = f32::INFINITY;
+    Bvh::build(&one).intersect1(&mut rh);
+    rh.is_hit().then_some(rh.ray.tfar)
+}
+
+/// Compares BVH hits with Embree's; returns the number of documented ties (different
+/// triangle at the same distance).
+fn agree(name: &str, mesh: &Mesh, rays: &[RayHit]) -> usize {
+    let dev = Device::new().expect("embree device");
+    let emb = EmbreeBackend::new(&dev, mesh, EmbreeMode::Single).expect("embree scene");
+    let bvh = BvhBackend::new(mesh, BvhMode::Single);
+    let mut a = rays.to_vec();
+    let mut b = rays.to_vec();
+    emb.intersect(&mut a, StreamKind::Unordered);
+    bvh.intersect(&mut b, StreamKind::Unordered);
+    let mut ties = 0;
+    let mut hits = 0;
+    let bb = mesh.bounds();
+    let scale = bb.min.abs().max(bb.max.abs()).max_element();
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert_eq!(
+            x.is_hit(),
+            y.is_hit(),
+            "{name} ray {i}: embree hit {} bvh hit {} ({:?})",
+            x.is_hit(),
+            y.is_hit(),
+            rays[i].ray
+        );
+        if !x.is_hit() {
+            continue;
+        }
+        hits += 1;
+        let (te, tb) = (x.ray.tfar, y.ray.tfar);
+        // Relative tolerance, plus a few ulps of the coordinates for rays starting very close
+        // to the surface they hit.
+        let close = (te - tb).abs() <= 1e-4 * te.abs().max(tb.abs()) + 1e-6 * scale;
+        assert!(
+            close,
+            "{name} ray {i}: t {te} vs {tb} (prims {} {})",
+            x.hit.prim_id, y.hit.prim_id
+        );
+        assert_eq!(y.hit.geom_id, 0);
+        if x.hit.prim_id != y.hit.prim_id {
+            // A tie: Embree's triangle must also be hit by our test at (nearly) that distance.
+            let t = t_on(mesh, &rays[i].ray, x.hit.prim_id);
+            assert!(
+                t.is_some_and(|t| (t - tb).abs() <= 1e-4 * tb.abs() + 1e-6 * scale),
+                "{name} ray {i}: prim {} vs {} is not a tie",
+                x.hit.prim_id,
+                y.hit.prim_id
+            );
+            ties += 1;
+            continue;
+        }
+        // Same orientation of the geometric normal, and the same barycentrics.
+        let (ne, nb) = (x.hit.ng(), y.hit.ng());
+        assert!(
+            ne.normalize().dot(nb.normalize()) > 0.9999,
+            "{name} ray {i}: ng {ne} vs {nb}"
+        );
+        assert!(
+            (x.hit.u - y.hit.u).abs() < 1e-2 && (x.hit.v - y.hit.v).abs() < 1e-2,
+            "{name} ray {i}: uv {} {} vs {} {}",
+            x.hit.u,
+            x.hit.v,
+            y.hit.u,
+            y.hit.v
+        );
+    }
+    eprintln!("{name}: {} rays, {hits} hits, {ties} ties", rays.len());
+    assert!(
+        ties * 1000 <= rays.len().max(1000),
+        "{name}: too many ties ({ties})"
+    );
+    assert!(hits > 0);
+    ties
+}
+
+fn occlusion_agree(name: &str, mesh: &Mesh, rays: &[RayHit]) {
+    let dev = Device::new().expect("embree device");
+    let emb = EmbreeBackend::new(&dev, mesh, EmbreeMode::Single).expect("embree scene");
+    let single = BvhBackend::new(mesh, BvhMode::Single);
+    // Shadow rays of finite length: half the distance to a random point.
+    let mut rng = Rng::new(5);
+    let shadow: Vec<Ray> = rays
+        .iter()
+        .map(|r| {
+            let mut s = r.ray;
+            s.tfar = rng.range(0.0, 2.0) * mesh.bounds().extent().length() * 0.3;
+            s
+        })
+        .collect();
+    let mut a = shadow.clone();
+    let mut b = shadow.clone();
+    let mut c = shadow.clone();
+    emb.occluded(&mut a, StreamKind::Unordered);
+    single.occluded(&mut b, StreamKind::Unordered);
+    let mut cnt = Counters::default();
+    single
+        .bvh()
+        .occluded_cluster::<false>(&mut c, &ClusterParams::default(), &mut cnt);
+    let mut blocked = 0;
+    let mut disagree = 0;
+    for i in 0..a.len() {
+        assert_eq!(
+            b[i].tfar.to_bits(),
+            c[i].tfar.to_bits(),
+            "{name} shadow {i}: cluster vs single"
+        );
+        if a[i].is_occluded() != b[i].is_occluded() {
+            // Only at the very end of the interval may rounding differ.
+            let mut rh = RayHit::new(shadow[i]);
+            rh.ray.tfar = f32::INFINITY;
+            single.bvh().intersect1(&mut rh);
+            assert!(
+                (rh.ray.tfar - shadow[i].tfar).abs() <= 1e-4 * shadow[i].tfar,
+                "{name} shadow {i}: embree {} bvh {}",
+                a[i].is_occluded(),
+                b[i].is_occluded()
+            );
+            disagree += 1;
+        }
+        blocked += a[i].is_occluded() as usize;
+    }
+    eprintln!(
+        "{name}: {} shadow rays, {blocked} blocked, {disagree} boundary cases",
+        a.len()
+    );
+    assert!(blocked > 0 && blocked < a.len());
+}
+
+#[test]
+fn agree_soup() {
+    let m = soup(30_000, 11);
+    let rays = random_rays(&m, 30_000, 12);
+    agree("soup", &m, &rays);
+    occlusion_agree("soup", &m, &rays[..10_000]);
+}
+
+#[test]
+fn agree_cornell() {
+    let m = shared_scene("CornellBox.zip", "CornellBox-Original.obj");
+    let rays = random_rays(&m, 20_000, 13);
+    agree("cornell", &m, &rays);
+    let bvh = Bvh::build(&m);
+    let b = bounce_rays(&bvh, &m, 10_000, 14);
+    agree("cornell bounce", &m, &b);
+    occlusion_agree("cornell", &m, &b);
+    let m = shared_scene("CornellBox.zip", "CornellBox-Sphere.obj");
+    agree("cornell sphere", &m, &random_rays(&m, 10_000, 15));
+}
+
+#[test]
+fn agree_bunny() {
+    let m = shared_scene("bunny.zip", "bunny.obj");
+    let rays = random_rays(&m, 30_000, 16);
+    agree("bunny", &m, &rays);
+    let bvh = Bvh::build(&m);
+    agree("bunny bounce", &m, &bounce_rays(&bvh, &m, 10_000, 17));
+    occlusion_agree("bunny", &m, &rays[..10_000]);
+}
+
+#[test]
+fn agree_conference() {
+    let m = shared_scene("conference.zip", "conference.obj");
+    let rays = random_rays(&m, 30_000, 18);
+    agree("conference", &m, &rays);
+    let bvh = Bvh::build(&m);
+    let b = bounce_rays(&bvh, &m, 20_000, 19);
+    agree("conference bounce", &m, &b);
+    occlusion_agree("conference", &m, &b[..10_000]);
+}
+
+fn bits(r: &RayHit) -> [u32; 9] {
+    [
+        r.ray.tfar.to_bits(),
+        r.hit.prim_id,
+        r.hit.geom_id,
+        r.hit.u.to_bits(),
+        r.hit.v.to_bits(),
+        r.hit.ng_x.to_bits(),
+        r.hit.ng_y.to_bits(),
+        r.hit.ng_z.to_bits(),
+        r.hit.inst_id,
+    ]
+}
+
+fn cluster_equals_single(name: &str, mesh: &Mesh, rays: &[RayHit], per: usize) {
+    let bvh = Bvh::build(mesh);
+    let mut s = rays.to_vec();
+    let mut c = Counters::default();
+    bvh.intersect_rays::<true>(&mut s, &mut c);
+    for fallback in [1usize, 8, 64] {
+        let params = ClusterParams { fallback };
+        let mut k = rays.to_vec();
+        let mut cc = Counters::default();
+        for ch in k.chunks_mut(per) {
+            bvh.intersect_cluster::<true>(ch, &params, &mut cc);
+        }
+        for i in 0..rays.len() {
+            assert_eq!(
+                bits(&s[i]),
+                bits(&k[i]),
+                "{name} ray {i} (fallback {fallback})"
+            );
+        }
+        eprintln!(
+            "{name} fallback {fallback}: fetches/ray single {:.2} cluster {:.2}, tris/ray {:.2} vs {:.2}",
+            c.node_fetches as f64 / c.rays as f64,
+            cc.node_fetches as f64 / cc.rays as f64,
+            c.triangles_tested as f64 / c.rays as f64,
+            cc.triangles_tested as f64 / cc.rays as f64
+        );
+        assert_eq!(cc.rays, c.rays);
+    }
+}
+
+#[test]
+fn cluster_matches_single() {
+    let m = soup(50_000, 21);
+    let bvh = Bvh::build(&m);
+    cluster_equals_single(
+        "soup clustered",
+        &m,
+        &cluster_rays(&bvh, &m, 40, 256, 0.05, 22),
+        256,
+    );
+    cluster_equals_single("soup incoherent", &m, &random_rays(&m, 8_000, 23), 512);
+    let m = shared_scene("bunny.zip", "bunny.obj");
+    let bvh = Bvh::build(&m);
+    cluster_equals_single(
+        "bunny clustered",
+        &m,
+        &cluster_rays(&bvh, &m, 40, 256, 0.05, 24),
+        256,
+    );
+    cluster_equals_single("bunny incoherent", &m, &random_rays(&m, 8_000, 25), 1000);
+    let m = shared_scene("CornellBox.zip", "CornellBox-Original.obj");
+    let bvh = Bvh::build(&m);
+    cluster_equals_single(
+        "cornell clustered",
+        &m,
+        &cluster_rays(&bvh, &m, 40, 128, 0.1, 26),
+        128,
+    );
+}
+
+#[test]
+fn backend_modes_agree() {
+    let m = soup(20_000, 31);
+    let single = BvhBackend::new(&m, BvhMode::Single);
+    let cluster = BvhBackend::new(&m, BvhMode::Cluster).with_counters(true);
+    let rays = cluster_rays(single.bvh(), &m, 20, 200, 0.05, 32);
+    for kind in [
+        StreamKind::Cluster,
+        StreamKind::Primary,
+        StreamKind::Unordered,
+    ] {
+        let mut a = rays.clone();
+        let mut b = rays.clone();
+        single.intersect(&mut a, kind);
+        cluster.intersect(&mut b, kind);
+        assert!(a.iter().zip(&b).all(|(x, y)| bits(x) == bits(y)));
+        let mut c = rays.clone();
+        cluster.intersect_cluster(&mut c);
+        assert!(a.iter().zip(&c).all(|(x, y)| bits(x) == bits(y)));
+    }
+    let st = cluster.stats().expect("counting on");
+    assert_eq!(st.rays, 6 * rays.len() as u64);
+    assert!(st.node_fetches > 0 && st.triangles_tested > 0);
+    cluster.reset_stats();
+    assert_eq!(cluster.stats().map(|s| s.rays), Some(0));
+    assert_eq!(single.stats(), None);
+    assert_eq!(BvhMode::parse("single"), Some(BvhMode::Single));
+    assert_eq!(
+        BvhMode::parse(BvhMode::Cluster.as_str()),
+        Some(BvhMode::Cluster)
+    );
+    assert_eq!(BvhMode::parse("x"), None);
+}
+
+#[test]
+fn nan_and_odd_rays() {
+    let m = soup(5_000, 41);
+    let bvh = Bvh::build(&m);
+    let mut rays = Vec::new();
+    let vals = [
+        0.0f32,
+        -0.0,
+        0.5,
+        -1.0,
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        1e-30,
+        1e30,
+    ];
+    let mut rng = Rng::new(42);
+    for i in 0..2000 {
+        let mut p = [0f32; 8];
+        for x in &mut p {
+            *x = if rng.below(3) == 0 {
+                vals[rng.below(vals.len())]
+            } else {
+                rng.range(-0.5, 1.5)
+            };
+        }
+        let tnear = if i % 5 == 0 { p[6].abs() } else { 0.0 };
+        let tfar = if i % 7 == 0 { p[7] } else { f32::INFINITY };
+        rays.push(RayHit::new(Ray::new(
+            Vec3::new(p[0], p[1], p[2]),
+            Vec3::new(p[3], p[4], p[5]),
+            tnear,
+            tfar,
+            i,
+        )));
+    }
+    // Axis-parallel rays starting exactly on box planes.
+    for t in 0..200 {
+        let [a, _, _] = m.triangle(t);
+        for d in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
+            rays.push(RayHit::new(Ray::new(a - d * 0.5, d, 0.0, f32::INFINITY, 0)));
+        }
+    }
+    let mut a = rays.clone();
+    let mut b = rays.clone();
+    let mut c = Counters::default();
+    bvh.intersect_rays::<false>(&mut a, &mut c);
+    bvh.intersect_rays::<false>(&mut b, &mut c);
+    let mut k = rays.clone();
+    bvh.intersect_cluster::<false>(&mut k, &ClusterParams::default(), &mut c);
+    for i in 0..rays.len() {
+        assert_eq!(bits(&a[i]), bits(&b[i]));
+        assert_eq!(bits(&a[i]), bits(&k[i]), "ray {i} {:?}", rays[i].ray);
+    }
+    let mut s: Vec<Ray> = rays.iter().map(|r| r.ray).collect();
+    let mut s2 = s.clone();
+    bvh.occluded_rays::<false>(&mut s, &mut c);
+    bvh.occluded_cluster::<false>(&mut s2, &ClusterParams::default(), &mut c);
+    for i in 0..s.len() {
+        assert_eq!(s[i].tfar.to_bits(), s2[i].tfar.to_bits());
+    }
+}
