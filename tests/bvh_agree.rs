@@ -67,10 +67,16 @@ fn agree(name: &str, mesh: &Mesh, rays: &[RayHit]) -> usize {
         );
         assert_eq!(y.hit.geom_id, 0);
         if x.hit.prim_id != y.hit.prim_id {
-            // A tie: Embree's triangle must also be hit by our test at (nearly) that distance.
+            // A tie: the same distance (checked above) on a triangle that shares a vertex
+            // with ours (a ray through a shared edge: Embree's test is not watertight and may
+            // pick the other side), or that our own test also hits at that distance
+            // (coplanar duplicates).
+            let tx = mesh.triangle(x.hit.prim_id as usize);
+            let ty = mesh.triangle(y.hit.prim_id as usize);
+            let shares = tx.iter().any(|p| ty.contains(p));
             let t = t_on(mesh, &rays[i].ray, x.hit.prim_id);
             assert!(
-                t.is_some_and(|t| (t - tb).abs() <= 1e-4 * tb.abs() + 1e-6 * scale),
+                shares || t.is_some_and(|t| (t - tb).abs() <= 1e-4 * tb.abs() + 1e-6 * scale),
                 "{name} ray {i}: prim {} vs {} is not a tie",
                 x.hit.prim_id,
                 y.hit.prim_id
@@ -84,8 +90,17 @@ fn agree(name: &str, mesh: &Mesh, rays: &[RayHit]) -> usize {
             ne.normalize().dot(nb.normalize()) > 0.9999,
             "{name} ray {i}: ng {ne} vs {nb}"
         );
+        // Same hit point from the barycentrics (u weights vertex 1, v vertex 2). Compared
+        // in 3D: on slivers the barycentrics themselves are ill-conditioned.
+        let [p0, p1, p2] = mesh.triangle(x.hit.prim_id as usize);
+        let at = |u: f32, v: f32| p0 + (p1 - p0) * u + (p2 - p0) * v;
+        let (pe, pb) = (at(x.hit.u, x.hit.v), at(y.hit.u, y.hit.v));
+        let size = (p1 - p0)
+            .length()
+            .max((p2 - p0).length())
+            .max((p2 - p1).length());
         assert!(
-            (x.hit.u - y.hit.u).abs() < 1e-2 && (x.hit.v - y.hit.v).abs() < 1e-2,
+            (pe - pb).length() <= 1e-3 * size + 1e-4 * tb + 1e-6 * scale,
             "{name} ray {i}: uv {} {} vs {} {}",
             x.hit.u,
             x.hit.v,

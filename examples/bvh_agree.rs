@@ -1,0 +1,421 @@
+//! BVH agreement with Embree on a million rays, and the BVH performance measurements.
+//!
+//! ```text
+//! cargo run --release --example bvh_agree -- agree     # ~1M rays over 4 scenes vs Embree
+//! cargo run --release --example bvh_agree -- perf [N]  # build + Mrays/s, N bounce rays
+//! ```
+//! Scenes are unzipped from `../shared/scenes` into `target/bvh-scenes`. The generated scene
+//! is the conference room with five bunnies in it (about 1.05M triangles).
+
+use clustray::backend::bvh::{BvhBackend, BvhMode};
+use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
+use clustray::backend::{Backend, StreamKind};
+use clustray::bvh::{Bvh, ClusterParams, Counters};
+use clustray::embree::Device;
+use clustray::ray::{Ray, RayHit};
+use clustray::scene::{load_obj, Aabb, LoadOptions, Mesh};
+use glam::Vec3;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let x = (((self.0 >> 18) ^ self.0) >> 27) as u32;
+        x.rotate_right((self.0 >> 59) as u32)
+    }
+    fn f(&mut self) -> f32 {
+        (self.next() >> 8) as f32 / (1u32 << 24) as f32
+    }
+    fn r(&mut self, a: f32, b: f32) -> f32 {
+        a + (b - a) * self.f()
+    }
+    fn unit(&mut self) -> Vec3 {
+        loop {
+            let v = Vec3::new(self.r(-1., 1.), self.r(-1., 1.), self.r(-1., 1.));
+            let l = v.length_squared();
+            if l > 1e-4 && l <= 1.0 {
+                return v / l.sqrt();
+            }
+        }
+    }
+    fn cosine(&mut self, n: Vec3) -> Vec3 {
+        let (t, b) = n.any_orthonormal_pair();
+        let r = self.f().sqrt();
+        let phi = std::f32::consts::TAU * self.f();
+        let z = (1.0 - r * r).max(0.0).sqrt();
+        (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z).normalize()
+    }
+}
+
+fn scene(zip: &str, obj: &str) -> Mesh {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = root
+        .join("target/bvh-scenes")
+        .join(zip.trim_end_matches(".zip"));
+    let path: PathBuf = dir.join(obj);
+    if !path.exists() {
+        std::fs::create_dir_all(&dir).expect("mkdir");
+        let st = Command::new("unzip")
+            .args(["-o", "-q"])
+            .arg(root.join("../shared/scenes").join(zip))
+            .arg("-d")
+            .arg(&dir)
+            .status()
+            .expect("running unzip");
+        assert!(st.success(), "unzip {zip}");
+    }
+    load_obj(&path, &LoadOptions::default()).expect("load").mesh
+}
+
+fn append(dst: &mut Mesh, src: &Mesh, f: impl Fn(Vec3) -> Vec3) {
+    let base = dst.positions.len() as u32;
+    dst.positions
+        .extend(src.positions.iter().map(|&p| f(Vec3::from(p)).to_array()));
+    dst.indices.extend(
+        src.indices
+            .iter()
+            .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+    );
+    dst.material_ids.extend(src.material_ids.iter().copied());
+}
+
+/// The conference room with five bunnies standing in it.
+fn million(conf: &Mesh, bunny: &Mesh) -> Mesh {
+    let mut m = Mesh::default();
+    append(&mut m, conf, |p| p);
+    let cb = conf.bounds();
+    let bb = bunny.bounds();
+    let s = 0.25 * cb.extent().y / bb.extent().y;
+    for k in 0..5 {
+        let x = cb.min.x + cb.extent().x * (0.15 + 0.175 * k as f32);
+        let off = Vec3::new(x, cb.min.y + 0.3 * cb.extent().y, cb.center().z);
+        append(&mut m, bunny, |p| {
+            (p - bb.center()) * s * (1.0 + 0.1 * k as f32) + off
+        });
+    }
+    m
+}
+
+/// Camera rays from `eye` in random directions; each hit spawns a cosine-distributed bounce.
+fn bounce_rays(bvh: &Bvh, mesh: &Mesh, eye: Vec3, n: usize, seed: u64) -> Vec<RayHit> {
+    let mut rng = Rng(seed);
+    let eps = 1e-5 * mesh.bounds().extent().length();
+    let mut out = Vec::with_capacity(n);
+    let mut tries = 0;
+    while out.len() < n && tries < 50 * n {
+        tries += 1;
+        let d = rng.unit();
+        let mut rh = RayHit::new(Ray::new(eye, d, 0.0, f32::INFINITY, 0));
+        bvh.intersect1(&mut rh);
+        if !rh.is_hit() {
+            continue;
+        }
+        let Some(mut ng) = rh.hit.ng().try_normalize() else {
+            continue;
+        };
+        if ng.dot(d) > 0.0 {
+            ng = -ng;
+        }
+        let p = eye + d * rh.ray.tfar + ng * eps;
+        let id = out.len() as u32;
+        out.push(RayHit::new(Ray::new(
+            p,
+            rng.cosine(ng),
+            0.0,
+            f32::INFINITY,
+            id,
+        )));
+    }
+    out
+}
+
+fn random_rays(mesh: &Mesh, n: usize, seed: u64) -> Vec<RayHit> {
+    let mut rng = Rng(seed);
+    let b = mesh.bounds();
+    (0..n)
+        .map(|i| {
+            let o = Vec3::new(
+                rng.r(b.min.x, b.max.x),
+                rng.r(b.min.y, b.max.y),
+                rng.r(b.min.z, b.max.z),
+            );
+            RayHit::new(Ray::new(o, rng.unit(), 0.0, f32::INFINITY, i as u32))
+        })
+        .collect()
+}
+
+fn shuffle(r: &mut [RayHit], seed: u64) {
+    let mut rng = Rng(seed);
+    for i in (1..r.len()).rev() {
+        let j = (rng.next() as usize) % (i + 1);
+        r.swap(i, j);
+    }
+}
+
+/// Cluster key: cube-map direction cell (`dcells`² per face), then Morton code of the origin
+/// on a 2^`obits` grid over the bounds.
+fn key(rh: &RayHit, b: &Aabb, dcells: u32, obits: u32) -> u64 {
+    let d = rh.ray.dir();
+    let a = d.abs();
+    let (face, u, v) = if a.x >= a.y && a.x >= a.z {
+        (if d.x > 0.0 { 0 } else { 1 }, d.y / a.x, d.z / a.x)
+    } else if a.y >= a.z {
+        (if d.y > 0.0 { 2 } else { 3 }, d.x / a.y, d.z / a.y)
+    } else {
+        (if d.z > 0.0 { 4 } else { 5 }, d.x / a.z, d.y / a.z)
+    };
+    let q = |x: f32| (((x * 0.5 + 0.5) * dcells as f32) as u64).min(dcells as u64 - 1);
+    let dc = (face * dcells as u64 + q(u)) * dcells as u64 + q(v);
+    let n = (1u64 << obits) as f32;
+    let p = (rh.ray.org() - b.min) / b.extent().max(Vec3::splat(1e-20));
+    let qi = |x: f32| (x * n).clamp(0.0, n - 1.0) as u64;
+    let (x, y, z) = (qi(p.x), qi(p.y), qi(p.z));
+    let mut m = 0u64;
+    for bit in 0..obits as u64 {
+        m |= ((x >> bit) & 1) << (3 * bit)
+            | ((y >> bit) & 1) << (3 * bit + 1)
+            | ((z >> bit) & 1) << (3 * bit + 2);
+    }
+    (dc << (3 * obits)) | m
+}
+
+/// Sorts by key and returns cluster boundaries (runs of equal key, at most `max` long).
+fn clusters(
+    r: &mut [RayHit],
+    b: &Aabb,
+    dcells: u32,
+    obits: u32,
+    max: usize,
+) -> Vec<(usize, usize)> {
+    r.par_sort_by_cached_key(|x| key(x, b, dcells, obits));
+    let mut out = Vec::new();
+    let mut s = 0;
+    for i in 1..=r.len() {
+        if i == r.len()
+            || i - s >= max
+            || key(&r[i], b, dcells, obits) != key(&r[s], b, dcells, obits)
+        {
+            out.push((s, i));
+            s = i;
+        }
+    }
+    out
+}
+
+fn agree() {
+    let dev = Device::new().expect("embree");
+    let conf = scene("conference.zip", "conference.obj");
+    let bunny = scene("bunny.zip", "bunny.obj");
+    let scenes = vec![
+        (
+            "cornell",
+            scene("CornellBox.zip", "CornellBox-Original.obj"),
+        ),
+        ("bunny", bunny.clone()),
+        ("conference", conf.clone()),
+        ("generated-1M", million(&conf, &bunny)),
+    ];
+    let mut total = 0;
+    for (name, m) in &scenes {
+        let emb = EmbreeBackend::new(&dev, m, EmbreeMode::Single).expect("embree scene");
+        let bvh = BvhBackend::new(m, BvhMode::Cluster);
+        let mut rays = random_rays(m, 150_000, 1);
+        let eye = m.bounds().center();
+        rays.extend(bounce_rays(bvh.bvh(), m, eye, 100_000, 2));
+        let mut a = rays.clone();
+        let mut b = rays.clone();
+        a.par_chunks_mut(1024)
+            .for_each(|c| emb.intersect(c, StreamKind::Unordered));
+        b.par_chunks_mut(1024)
+            .for_each(|c| bvh.intersect(c, StreamKind::Unordered));
+        let bb = m.bounds();
+        let scale = bb.min.abs().max(bb.max.abs()).max_element();
+        let (mut hitmiss, mut ties, mut far, mut hits, mut maxrel) = (0, 0, 0, 0, 0f32);
+        for (x, y) in a.iter().zip(&b) {
+            if x.is_hit() != y.is_hit() {
+                hitmiss += 1;
+                continue;
+            }
+            if !x.is_hit() {
+                continue;
+            }
+            hits += 1;
+            let d = (x.ray.tfar - y.ray.tfar).abs();
+            if d > 1e-4 * x.ray.tfar + 1e-6 * scale {
+                far += 1;
+            }
+            maxrel = maxrel.max(d / x.ray.tfar);
+            if x.hit.prim_id != y.hit.prim_id {
+                ties += 1;
+            }
+        }
+        total += rays.len();
+        println!(
+            "{name}: {} tris, {} rays, {hits} hits, hit/miss mismatches {hitmiss}, t outside tolerance {far}, other prim at same t (ties) {ties}, max rel dt {maxrel:.2e}",
+            m.triangle_count(),
+            rays.len()
+        );
+    }
+    println!("total rays {total}");
+}
+
+fn mrays(n: usize, secs: f64) -> f64 {
+    n as f64 / secs / 1e6
+}
+
+fn time<F: FnMut()>(mut f: F) -> f64 {
+    f(); // warm-up
+    let t = Instant::now();
+    f();
+    t.elapsed().as_secs_f64()
+}
+
+fn perf(n: usize) {
+    let dev = Device::new().expect("embree");
+    let conf = scene("conference.zip", "conference.obj");
+    let bunny = scene("bunny.zip", "bunny.obj");
+    let big = million(&conf, &bunny);
+    for (name, m, inside) in [
+        ("bunny", &bunny, false),
+        ("conference", &conf, true),
+        ("generated-1M", &big, true),
+    ] {
+        let _warm = Bvh::build(m); // first build warms the pool and the allocator
+        let bvh = Bvh::build(m);
+        let s = *bvh.stats();
+        let t1 = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("pool");
+        let st = t1.install(|| Bvh::build(m).stats().build_time);
+        println!(
+            "{name}: {} tris, build {:.1} ms ({} threads), {:.1} ms (1 thread), {} nodes, {:.1} node B/tri, {:.1} B/tri total, SAH {:.2}, depth {}",
+            s.triangles,
+            s.build_time.as_secs_f64() * 1e3,
+            rayon::current_num_threads(),
+            st.as_secs_f64() * 1e3,
+            s.nodes,
+            s.node_bytes_per_triangle,
+            s.bytes_per_triangle,
+            s.sah_cost,
+            s.max_depth
+        );
+        let b = m.bounds();
+        let eye = if inside {
+            b.center()
+        } else {
+            b.center() + Vec3::new(0.0, 0.0, 1.5 * b.extent().length())
+        };
+        let mut rays = bounce_rays(&bvh, m, eye, n, 7);
+        shuffle(&mut rays, 8);
+        let emb = EmbreeBackend::new(&dev, m, EmbreeMode::Single).expect("embree");
+        let be_single = BvhBackend::from_bvh(bvh.clone(), BvhMode::Single);
+        let be_cluster = BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster);
+        let run = |be: &dyn Backend, r: &[RayHit], cl: &[(usize, usize)], kind: StreamKind| {
+            let mut w = r.to_vec();
+            time(|| {
+                w.copy_from_slice(r);
+                if cl.is_empty() {
+                    w.chunks_mut(4096).for_each(|c| be.intersect(c, kind));
+                } else {
+                    for &(s, e) in cl {
+                        be.intersect(&mut w[s..e], kind);
+                    }
+                }
+            })
+        };
+        let e_rand = run(&emb, &rays, &[], StreamKind::Unordered);
+        let s_rand = run(&be_single, &rays, &[], StreamKind::Unordered);
+        let mut sorted = rays.clone();
+        let cl = clusters(&mut sorted, &b, 16, 6, 1024);
+        let e_sort = run(&emb, &sorted, &[], StreamKind::Unordered);
+        let s_sort = run(&be_single, &sorted, &[], StreamKind::Unordered);
+        let c_sort = run(&be_cluster, &sorted, &cl, StreamKind::Cluster);
+        let avg = sorted.len() as f64 / cl.len() as f64;
+        println!(
+            "  1 thread, {} bounce rays: embree random {:.2} Mrays/s | bvh single random {:.2} ({:.2}x) | embree sorted {:.2} | bvh single sorted {:.2} | bvh cluster sorted {:.2} ({:.2}x embree random), {} clusters avg {avg:.0} rays",
+            rays.len(),
+            mrays(n, e_rand),
+            mrays(n, s_rand),
+            e_rand / s_rand,
+            mrays(n, e_sort),
+            mrays(n, s_sort),
+            mrays(n, c_sort),
+            e_rand / c_sort,
+            cl.len()
+        );
+        // All threads.
+        let par = |be: &dyn Backend, r: &[RayHit], cl: &[(usize, usize)], kind: StreamKind| {
+            let mut w = r.to_vec();
+            time(|| {
+                w.copy_from_slice(r);
+                if cl.is_empty() {
+                    w.par_chunks_mut(4096).for_each(|c| be.intersect(c, kind));
+                } else {
+                    // Cluster ranges are disjoint and ordered: split the slice along them.
+                    let mut parts = Vec::with_capacity(cl.len());
+                    let mut rest: &mut [RayHit] = &mut w;
+                    let mut at = 0;
+                    for &(s, e) in cl {
+                        let (_, r1) = std::mem::take(&mut rest).split_at_mut(s - at);
+                        let (c, r2) = r1.split_at_mut(e - s);
+                        parts.push(c);
+                        rest = r2;
+                        at = e;
+                    }
+                    parts.into_par_iter().for_each(|c| be.intersect(c, kind));
+                }
+            })
+        };
+        let pe = par(&emb, &rays, &[], StreamKind::Unordered);
+        let ps = par(&be_single, &rays, &[], StreamKind::Unordered);
+        let pc = par(&be_cluster, &sorted, &cl, StreamKind::Cluster);
+        println!(
+            "  {} threads: embree random {:.2} | bvh single random {:.2} ({:.2}x) | bvh cluster sorted {:.2} ({:.2}x)",
+            rayon::current_num_threads(),
+            mrays(n, pe),
+            mrays(n, ps),
+            pe / ps,
+            mrays(n, pc),
+            pe / pc
+        );
+        // Counters.
+        let mut cs = Counters::default();
+        let mut w = rays.clone();
+        bvh.intersect_rays::<true>(&mut w, &mut cs);
+        let mut ws = sorted.clone();
+        let mut cc = Counters::default();
+        for &(s, e) in &cl {
+            bvh.intersect_cluster::<true>(&mut ws[s..e], &ClusterParams::default(), &mut cc);
+        }
+        let pr = |c: &Counters| {
+            format!(
+                "fetches/ray {:.2}, visits/ray {:.2}, tris/ray {:.2}",
+                c.node_fetches as f64 / c.rays as f64,
+                c.nodes_visited as f64 / c.rays as f64,
+                c.triangles_tested as f64 / c.rays as f64
+            )
+        };
+        println!("  counters: single {} | cluster {}", pr(&cs), pr(&cc));
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    match args.get(1).map(String::as_str) {
+        Some("agree") => agree(),
+        Some("perf") => perf(
+            args.get(2)
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(1_000_000),
+        ),
+        _ => eprintln!("usage: bvh_agree agree | perf [N]"),
+    }
+}
