@@ -148,10 +148,13 @@ impl KeyBuilder {
         if !(m > 0.0) || !m.is_finite() {
             return 0;
         }
-        // Equal-angle warp: atan(u/m) in [-pi/4, pi/4] -> [0, 1).
+        // Equal-angle warp: atan(u/m) in [-pi/4, pi/4] -> [0, 1), with a cheap polynomial
+        // atan (max error 0.004 rad, far below any useful epsilon).
         let n = self.n_dir as f32;
+        let inv_m = 1.0 / m;
         let q = |c: f32| {
-            let t = (c / m).atan() * (2.0 / std::f32::consts::PI) * 0.5 + 0.5;
+            let x = c * inv_m;
+            let t = x * (1.0 + 0.3477 * (1.0 - x.abs())) * 0.5 + 0.5;
             ((t * n) as u32).min(self.n_dir - 1)
         };
         (face * self.n_dir + q(u)) * self.n_dir + q(v)

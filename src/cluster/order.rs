@@ -1,7 +1,7 @@
 //! Ordering a stored ray stream: generation, random or clustered, and cutting it into clusters.
 
 use super::key::{ClusterParams, KeyBuilder};
-use super::radix::radix_sort_pairs;
+use super::radix::{radix_sort_by, radix_sort_pairs};
 use crate::scene::Aabb;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -139,12 +139,13 @@ impl Ordering {
                 }
             }
             Order::Random => {
-                let mut pairs: Vec<(u64, u32)> = (0..n as u32)
+                let s = mix64(salt);
+                let mut packed: Vec<u64> = (0..n as u32)
                     .into_par_iter()
-                    .map(|i| (mix64(i as u64 ^ mix64(salt)) & 0xffff_ffff, i))
+                    .map(|i| mix64(i as u64 ^ s) << 32 | i as u64)
                     .collect();
-                radix_sort_pairs(&mut pairs, 32);
-                let perm: Vec<u32> = pairs.into_par_iter().map(|p| p.1).collect();
+                radix_sort_by(&mut packed, 32, 32, |&p| p);
+                let perm: Vec<u32> = packed.into_par_iter().map(|p| p as u32).collect();
                 let clusters = fixed_chunks(n);
                 Ordering {
                     perm: Some(perm),
@@ -159,16 +160,32 @@ impl Ordering {
             }
             Order::Clustered => {
                 let kb = KeyBuilder::new(params, bounds, n);
-                let mut pairs: Vec<(u64, u32)> = (0..n as u32)
-                    .into_par_iter()
-                    .map(|i| {
-                        let (o, d) = ray(i as usize);
-                        (kb.key(o, d), i)
-                    })
-                    .collect();
-                radix_sort_pairs(&mut pairs, kb.key_bits());
-                let (clusters, distinct) = cut_clusters(&pairs, params);
-                let perm: Vec<u32> = pairs.into_par_iter().map(|p| p.1).collect();
+                let (perm, clusters, distinct) = if kb.key_bits() <= 32 {
+                    // Key and index packed in one u64: half the bytes to move.
+                    let mut packed: Vec<u64> = (0..n as u32)
+                        .into_par_iter()
+                        .map(|i| {
+                            let (o, d) = ray(i as usize);
+                            kb.key(o, d) << 32 | i as u64
+                        })
+                        .collect();
+                    radix_sort_by(&mut packed, 32, kb.key_bits(), |&p| p);
+                    let (clusters, distinct) = cut_clusters(&packed, |p| p >> 32, params);
+                    let perm: Vec<u32> = packed.into_par_iter().map(|p| p as u32).collect();
+                    (perm, clusters, distinct)
+                } else {
+                    let mut pairs: Vec<(u64, u32)> = (0..n as u32)
+                        .into_par_iter()
+                        .map(|i| {
+                            let (o, d) = ray(i as usize);
+                            (kb.key(o, d), i)
+                        })
+                        .collect();
+                    radix_sort_pairs(&mut pairs, kb.key_bits());
+                    let (clusters, distinct) = cut_clusters(&pairs, |p| p.0, params);
+                    let perm: Vec<u32> = pairs.into_par_iter().map(|p| p.1).collect();
+                    (perm, clusters, distinct)
+                };
                 Ordering {
                     perm: Some(perm),
                     stats: OrderStats {
@@ -206,7 +223,11 @@ impl Ordering {
 /// Runs of equal keys become clusters; runs longer than `max_cluster` are split into nearly
 /// equal parts, and consecutive runs shorter than `min_cluster` are merged (they are Morton
 /// neighbours in the same direction cell, or adjacent direction cells).
-fn cut_clusters(sorted: &[(u64, u32)], params: &ClusterParams) -> (Vec<Cluster>, usize) {
+fn cut_clusters<T>(
+    sorted: &[T],
+    key: impl Fn(&T) -> u64,
+    params: &ClusterParams,
+) -> (Vec<Cluster>, usize) {
     let max = params.max_cluster.max(1) as usize;
     let min = params.min_cluster as usize;
     let mut out: Vec<Cluster> = Vec::new();
@@ -214,9 +235,9 @@ fn cut_clusters(sorted: &[(u64, u32)], params: &ClusterParams) -> (Vec<Cluster>,
     let mut pending: Option<Cluster> = None;
     let mut i = 0usize;
     while i < sorted.len() {
-        let key = sorted[i].0;
+        let k = key(&sorted[i]);
         let mut j = i + 1;
-        while j < sorted.len() && sorted[j].0 == key {
+        while j < sorted.len() && key(&sorted[j]) == k {
             j += 1;
         }
         distinct += 1;

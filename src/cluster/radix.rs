@@ -14,6 +14,19 @@ const MIN_CHUNK: usize = 1 << 14;
 
 /// Sorts `pairs` by `key & ((1 << bits) - 1)`, stably. `bits` up to 64.
 pub fn radix_sort_pairs(pairs: &mut Vec<(u64, u32)>, bits: u32) {
+    radix_sort_by(pairs, 0, bits, |p| p.0);
+}
+
+/// Sorts `items` stably by the bits `[lo, lo + bits)` of `key(item)`.
+///
+/// Packing a 32-bit key and a 32-bit index into one `u64` and sorting on bits 32..64 moves
+/// half the bytes of a `(u64, u32)` pair.
+pub fn radix_sort_by<T, K>(items: &mut Vec<T>, lo: u32, bits: u32, key: K)
+where
+    T: Copy + Default + Send + Sync,
+    K: Fn(&T) -> u64 + Sync,
+{
+    let pairs = items;
     let n = pairs.len();
     if n <= 1 || bits == 0 {
         return;
@@ -21,30 +34,33 @@ pub fn radix_sort_pairs(pairs: &mut Vec<(u64, u32)>, bits: u32) {
     let passes = bits.min(64).div_ceil(DIGIT_BITS);
     let threads = rayon::current_num_threads().max(1);
     let chunk = n.div_ceil(threads * 2).max(MIN_CHUNK);
-    let mut scratch: Vec<(u64, u32)> = vec![(0, 0); n];
+    let mut scratch: Vec<T> = vec![T::default(); n];
     let mut src = std::mem::take(pairs);
     for pass in 0..passes {
-        let shift = pass * DIGIT_BITS;
-        let digit = |k: u64| ((k >> shift) as usize) & (BUCKETS - 1);
+        let shift = lo + pass * DIGIT_BITS;
+        if shift >= 64 {
+            break;
+        }
+        let digit = |t: &T| ((key(t) >> shift) as usize) & (BUCKETS - 1);
         let counts: Vec<[usize; BUCKETS]> = src
             .par_chunks(chunk)
             .map(|c| {
                 let mut h = [0usize; BUCKETS];
-                for &(k, _) in c {
-                    h[digit(k)] += 1;
+                for t in c {
+                    h[digit(t)] += 1;
                 }
                 h
             })
             .collect();
-        if counts.iter().all(|h| h[digit(src[0].0)] == src_len(h)) {
+        if counts.iter().all(|h| h[digit(&src[0])] == src_len(h)) {
             // Every pair has the same digit in this pass: nothing moves.
             continue;
         }
         // Cut the destination into (digit-major, chunk-minor) segments.
-        let mut segments: Vec<Vec<&mut [(u64, u32)]>> = (0..counts.len())
+        let mut segments: Vec<Vec<&mut [T]>> = (0..counts.len())
             .map(|_| Vec::with_capacity(BUCKETS))
             .collect();
-        let mut rest: &mut [(u64, u32)] = &mut scratch;
+        let mut rest: &mut [T] = &mut scratch;
         for d in 0..BUCKETS {
             for (c, h) in counts.iter().enumerate() {
                 let (seg, tail) = std::mem::take(&mut rest).split_at_mut(h[d]);
@@ -57,7 +73,7 @@ pub fn radix_sort_pairs(pairs: &mut Vec<(u64, u32)>, bits: u32) {
             .for_each(|(c, segs)| {
                 let mut cursor = [0usize; BUCKETS];
                 for &p in c {
-                    let d = digit(p.0);
+                    let d = digit(&p);
                     segs[d][cursor[d]] = p;
                     cursor[d] += 1;
                 }

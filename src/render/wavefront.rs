@@ -184,6 +184,16 @@ struct ShadowRay {
     ray: Ray,
     contribution: Vec3,
     layer: Layer,
+    path: u32,
+}
+
+/// Per-pass buffers reused from depth to depth.
+#[derive(Default)]
+struct Buffers {
+    stream: Vec<RayHit>,
+    outs: Vec<ShadeOut>,
+    shadows: Vec<ShadowRay>,
+    shadow_stream: Vec<Ray>,
 }
 
 fn layer_from(i: u8) -> Layer {
@@ -281,6 +291,7 @@ fn render_pass(
         .unzip();
 
     let bounds = ctx.scene.mesh.bounds();
+    let mut buffers = Buffers::default();
     let mut depth = 0u32;
     while !active.is_empty() {
         if stats.depths.len() <= depth as usize {
@@ -289,39 +300,33 @@ fn render_pass(
         let mut ds = std::mem::take(&mut stats.depths[depth as usize]);
         let salt = (s.seed as u64) << 32 | depth as u64;
 
-        // (2) order the stored rays, building records in slot order.
+        // (2) order the stored rays, building records directly in slot order.
         let t0 = Instant::now();
-        let (mut stream, ordering, inverse) = order_stream(&active, s, &bounds, salt);
+        let ordering = order_stream(&active, s, &bounds, salt, &mut buffers.stream);
         ds.order_s += t0.elapsed().as_secs_f64();
-        ds.rays += stream.len() as u64;
+        ds.rays += active.len() as u64;
         ds.clusters += ordering.clusters.len() as u64;
         ds.max_cluster = ds.max_cluster.max(ordering.stats.max_cluster as u64);
 
         // (3) trace cluster by cluster.
         let t1 = Instant::now();
-        trace_closest(
-            backend,
-            &mut stream,
-            &ordering.clusters,
-            s.order,
-            depth == 0,
-        );
+        trace_closest(backend, &mut buffers.stream, &ordering.clusters, s.order, depth == 0);
         ds.trace_s += t1.elapsed().as_secs_f64();
 
-        // (1, next depth) shade the hits, storing new rays.
+        // (1, next depth) shade the hits in slot order, storing the new rays. Results are
+        // applied per path, so the slot order never changes what a path accumulates.
         let t2 = Instant::now();
-        let outs: Vec<ShadeOut> = (0..active.len())
-            .into_par_iter()
-            .map(|i| {
-                let slot = inverse.as_ref().map_or(i, |v| v[i] as usize);
-                let rh = &stream[slot];
-                shade(ctx, &paths[rh.ray.id as usize], rh, depth)
-            })
-            .collect();
+        buffers.outs.clear();
+        buffers.outs.par_extend(
+            buffers
+                .stream
+                .par_iter()
+                .map(|rh| shade(ctx, &paths[rh.ray.id as usize], rh, depth)),
+        );
         let mut next: Vec<Ray> = Vec::with_capacity(active.len());
-        let mut shadows: Vec<ShadowRay> = Vec::new();
-        for (ray, out) in active.iter().zip(&outs) {
-            let id = ray.id;
+        buffers.shadows.clear();
+        for (rh, out) in buffers.stream.iter().zip(&buffers.outs) {
+            let id = rh.ray.id;
             let p = &mut paths[id as usize];
             p.add(out.emitted, layer_from(out.emitted_layer));
             if let Some((a, n, d)) = out.aov {
@@ -329,10 +334,9 @@ fn render_pass(
                 p.normal = n;
                 p.depth = d;
             }
-            if let Some(sh) = out.shadow {
-                let mut sh = sh;
-                sh.ray.id = id;
-                shadows.push(sh);
+            if let Some(mut sh) = out.shadow {
+                sh.path = id;
+                buffers.shadows.push(sh);
             }
             if let Some(nx) = out.next {
                 p.throughput = nx.throughput;
@@ -347,15 +351,22 @@ fn render_pass(
         ds.shade_s += t2.elapsed().as_secs_f64();
 
         // Shadow rays of this depth: ordered and traced the same way.
-        if !shadows.is_empty() {
-            let (unoccluded, order_s, trace_s) =
-                trace_shadows(backend, &shadows, s, &bounds, salt ^ 0x5bd1e995);
+        if !buffers.shadows.is_empty() {
+            let (order_s, trace_s) = trace_shadows(
+                backend,
+                &buffers.shadows,
+                s,
+                &bounds,
+                salt ^ 0x5bd1e995,
+                &mut buffers.shadow_stream,
+            );
             ds.order_s += order_s;
             ds.trace_s += trace_s;
-            ds.shadow_rays += shadows.len() as u64;
-            for (sh, free) in shadows.iter().zip(unoccluded) {
-                if free {
-                    paths[sh.ray.id as usize].add(sh.contribution, sh.layer);
+            ds.shadow_rays += buffers.shadows.len() as u64;
+            for r in &buffers.shadow_stream {
+                if !r.is_occluded() {
+                    let sh = &buffers.shadows[r.id as usize];
+                    paths[sh.path as usize].add(sh.contribution, sh.layer);
                 }
             }
         }
@@ -378,23 +389,25 @@ fn render_pass(
     }
 }
 
-/// Orders `rays` and builds their records in slot order. Returns the stream, the ordering and
-/// the inverse permutation (source → slot; `None` for generation order).
+/// Orders `rays` and builds their records in slot order into `stream` (reused between depths
+/// so its pages stay mapped).
 fn order_stream(
     rays: &[Ray],
     s: &RenderSettings,
     bounds: &crate::scene::Aabb,
     salt: u64,
-) -> (Vec<RayHit>, Ordering, Option<Vec<u32>>) {
+    stream: &mut Vec<RayHit>,
+) -> Ordering {
     let ordering = Ordering::compute(s.order, &s.cluster, bounds, rays.len(), salt, |i| {
         (rays[i].org(), rays[i].dir())
     });
-    let stream: Vec<RayHit> = (0..rays.len())
-        .into_par_iter()
-        .map(|slot| RayHit::new(rays[ordering.source(slot)]))
-        .collect();
-    let inverse = ordering.inverse();
-    (stream, ordering, inverse)
+    stream.clear();
+    stream.par_extend(
+        (0..rays.len())
+            .into_par_iter()
+            .map(|slot| RayHit::new(rays[ordering.source(slot)])),
+    );
+    ordering
 }
 
 /// Cuts `items` into the disjoint slices of `clusters` (which partition it in order).
@@ -426,45 +439,36 @@ pub fn trace_closest(
         });
 }
 
-/// Orders and traces shadow rays; returns per shadow ray whether it reached its light, and the
-/// seconds spent ordering and tracing.
+/// Orders and traces shadow rays into `stream` (slot order; `Ray::id` = index into
+/// `shadows`); returns the seconds spent ordering and tracing.
 fn trace_shadows(
     backend: &dyn Backend,
     shadows: &[ShadowRay],
     s: &RenderSettings,
     bounds: &crate::scene::Aabb,
     salt: u64,
-) -> (Vec<bool>, f64, f64) {
+    stream: &mut Vec<Ray>,
+) -> (f64, f64) {
     let t0 = Instant::now();
     let ordering = Ordering::compute(s.order, &s.cluster, bounds, shadows.len(), salt, |i| {
         (shadows[i].ray.org(), shadows[i].ray.dir())
     });
-    let mut stream: Vec<Ray> = (0..shadows.len())
-        .into_par_iter()
-        .map(|slot| {
-            let mut r = shadows[ordering.source(slot)].ray;
-            r.id = ordering.source(slot) as u32;
-            r
-        })
-        .collect();
-    let inverse = ordering.inverse();
+    stream.clear();
+    stream.par_extend((0..shadows.len()).into_par_iter().map(|slot| {
+        let src = ordering.source(slot);
+        let mut r = shadows[src].ray;
+        r.id = src as u32;
+        r
+    }));
     let order_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    split_clusters(&mut stream, &ordering.clusters)
+    split_clusters(stream, &ordering.clusters)
         .into_par_iter()
         .for_each(|c| match s.order {
             Order::Clustered => backend.occluded_cluster(c),
             _ => backend.occluded(c, StreamKind::Unordered),
         });
-    let trace_s = t1.elapsed().as_secs_f64();
-    let free = (0..shadows.len())
-        .into_par_iter()
-        .map(|i| {
-            let slot = inverse.as_ref().map_or(i, |v| v[i] as usize);
-            !stream[slot].is_occluded()
-        })
-        .collect();
-    (free, order_s, trace_s)
+    (order_s, t1.elapsed().as_secs_f64())
 }
 
 #[inline]
@@ -556,6 +560,7 @@ fn shade(ctx: &Ctx, path: &Path, rh: &RayHit, depth: u32) -> ShadeOut {
                         ray: Ray::new(org, target - org, 0.0, 1.0 - 1e-4, 0),
                         contribution: tp * f * ls.radiance * (w / light_pdf),
                         layer: layer_from(arrive(k)),
+                        path: 0,
                     });
                 }
             }
