@@ -186,22 +186,27 @@ fn key(rh: &RayHit, b: &Aabb, dcells: u32, obits: u32) -> u64 {
     (dc << (3 * obits)) | m
 }
 
-/// Sorts by key and returns cluster boundaries (runs of equal key, at most `max` long).
+/// Sorts by key and returns cluster boundaries: runs of equal direction cell, cut where the
+/// origin cell changes once the cluster holds at least `min` rays, and at `max` rays.
 fn clusters(
     r: &mut [RayHit],
     b: &Aabb,
     dcells: u32,
     obits: u32,
+    min: usize,
     max: usize,
 ) -> Vec<(usize, usize)> {
     r.par_sort_by_cached_key(|x| key(x, b, dcells, obits));
+    let keys: Vec<u64> = r.iter().map(|x| key(x, b, dcells, obits)).collect();
+    let dir = |k: u64| k >> (3 * obits);
     let mut out = Vec::new();
     let mut s = 0;
     for i in 1..=r.len() {
-        if i == r.len()
+        let cut = i == r.len()
             || i - s >= max
-            || key(&r[i], b, dcells, obits) != key(&r[s], b, dcells, obits)
-        {
+            || dir(keys[i]) != dir(keys[s])
+            || (i - s >= min && keys[i] != keys[i - 1]);
+        if cut {
             out.push((s, i));
             s = i;
         }
@@ -334,7 +339,7 @@ fn perf(n: usize) {
         let e_rand = run(&emb, &rays, &[], StreamKind::Unordered);
         let s_rand = run(&be_single, &rays, &[], StreamKind::Unordered);
         let mut sorted = rays.clone();
-        let cl = clusters(&mut sorted, &b, 16, 6, 1024);
+        let cl = clusters(&mut sorted, &b, 8, 5, 128, 1024);
         let e_sort = run(&emb, &sorted, &[], StreamKind::Unordered);
         let s_sort = run(&be_single, &sorted, &[], StreamKind::Unordered);
         let c_sort = run(&be_cluster, &sorted, &cl, StreamKind::Cluster);

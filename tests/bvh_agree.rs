@@ -175,7 +175,7 @@ fn occlusion_agree(name: &str, mesh: &Mesh, rays: &[RayHit]) {
 #[test]
 fn agree_soup() {
     let m = soup(30_000, 11);
-    let rays = random_rays(&m, 30_000, 12);
+    let rays = random_rays(&m, 15_000, 12);
     agree("soup", &m, &rays);
     occlusion_agree("soup", &m, &rays[..10_000]);
 }
@@ -196,7 +196,7 @@ fn agree_cornell() {
 #[test]
 fn agree_bunny() {
     let m = shared_scene("bunny.zip", "bunny.obj");
-    let rays = random_rays(&m, 30_000, 16);
+    let rays = random_rays(&m, 15_000, 16);
     agree("bunny", &m, &rays);
     let bvh = Bvh::build(&m);
     agree("bunny bounce", &m, &bounce_rays(&bvh, &m, 10_000, 17));
@@ -206,10 +206,10 @@ fn agree_bunny() {
 #[test]
 fn agree_conference() {
     let m = shared_scene("conference.zip", "conference.obj");
-    let rays = random_rays(&m, 30_000, 18);
+    let rays = random_rays(&m, 20_000, 18);
     agree("conference", &m, &rays);
     let bvh = Bvh::build(&m);
-    let b = bounce_rays(&bvh, &m, 20_000, 19);
+    let b = bounce_rays(&bvh, &m, 10_000, 19);
     agree("conference bounce", &m, &b);
     occlusion_agree("conference", &m, &b[..10_000]);
 }

@@ -9,7 +9,7 @@ const BINS: usize = 32;
 /// Largest leaf the build makes.
 pub(crate) const MAX_LEAF: usize = 8;
 /// SAH cost of one node traversal relative to one triangle test.
-pub(crate) const C_TRAV: f32 = 1.0;
+pub(crate) const C_TRAV: f32 = 2.0;
 /// SAH cost of one triangle test.
 pub(crate) const C_TRI: f32 = 1.0;
 /// Below this depth splits are SAH; deeper ones are object-median splits, which bounds the

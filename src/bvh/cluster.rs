@@ -255,8 +255,8 @@ impl Walk {
         // Push the children farthest first, so the nearest is walked next.
         let mut order = [0usize; 4];
         let mut k = 0;
-        for ci in 0..4 {
-            if cnt[ci] > 0 {
+        for (ci, &n) in cnt.iter().enumerate() {
+            if n > 0 {
                 order[k] = ci;
                 k += 1;
             }

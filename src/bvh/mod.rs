@@ -109,7 +109,7 @@ pub struct BvhStats {
     /// All bytes (nodes and triangles) per mesh triangle.
     pub bytes_per_triangle: f64,
     /// SAH cost of the wide tree: sum over inner nodes of `area/root area * C_TRAV` plus over
-    /// leaves of `area/root area * count * C_TRI`, with `C_TRAV = C_TRI = 1`.
+    /// leaves of `area/root area * count * C_TRI`, with `C_TRAV = 2`, `C_TRI = 1`.
     pub sah_cost: f64,
 }
 
