@@ -3,6 +3,8 @@
 //! Exit status: 0 success, 1 failure while working (bad scene, I/O), 2 bad parameters
 //! (rejected before any work starts).
 
+mod bench;
+mod gen_scene;
 mod output;
 mod render;
 
@@ -20,6 +22,10 @@ struct Cli {
 enum Command {
     /// Render a scene to PNG (and optionally a multi-layer EXR).
     Render(render::RenderArgs),
+    /// Benchmark ray orders and tracing paths on a scene's secondary rays.
+    Bench(bench::BenchArgs),
+    /// Write a deterministic scene of exactly N triangles (OBJ + MTL + camera sidecar).
+    GenScene(gen_scene::GenSceneArgs),
 }
 
 /// An error with the process exit status it maps to.
@@ -60,6 +66,8 @@ pub fn main() -> i32 {
     };
     let result = match cli.command {
         Command::Render(args) => render::run(args),
+        Command::Bench(args) => bench::run_cli(args),
+        Command::GenScene(args) => gen_scene::run(args),
     };
     match result {
         Ok(()) => 0,

@@ -2,6 +2,7 @@
 //! per triangle, the emissive triangles, a camera and an environment.
 
 mod camera;
+pub mod generate;
 mod load;
 mod material;
 mod mesh;

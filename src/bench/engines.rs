@@ -1,0 +1,261 @@
+//! The tracing paths the benchmark compares: every (backend, mode) pair, built once per scene.
+//!
+//! Embree's three submission modes share one committed scene through [`EmbreeView`] (building
+//! a 5M-triangle scene three times would cost more than the whole benchmark). The BVH is built
+//! once; one backend in [`BvhMode::Cluster`] serves both BVH modes (an `Unordered` stream goes
+//! to the single-ray traversal, a `Cluster` stream to the cluster traversal) and a clone with
+//! counters on serves the separate counting run, so counting never slows a timed run.
+
+use crate::backend::bvh::{BvhBackend, BvhMode};
+use crate::backend::embree::{EmbreeBackend, EmbreeMode};
+use crate::backend::{Backend, StreamKind, TraversalStats};
+use crate::bvh::Bvh;
+use crate::embree::{Scene as EmbreeScene, StreamFlag};
+use crate::ray::{Ray, RayHit};
+use crate::scene::Mesh;
+use std::time::Instant;
+
+/// A backend kind named on the command line (`--backend embree,bvh`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum BackendKind {
+    /// Embree 3.
+    Embree,
+    /// The pure-Rust BVH.
+    Bvh,
+}
+
+impl BackendKind {
+    /// `"embree"` or `"bvh"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BackendKind::Embree => "embree",
+            BackendKind::Bvh => "bvh",
+        }
+    }
+
+    /// Parses `embree` / `bvh`.
+    pub fn parse(s: &str) -> Option<BackendKind> {
+        match s {
+            "embree" => Some(BackendKind::Embree),
+            "bvh" => Some(BackendKind::Bvh),
+            _ => None,
+        }
+    }
+}
+
+/// One tracing path: a backend and how a cluster is handed to it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Engine {
+    /// Embree in one submission mode (`single` = `rtcIntersect1` loop).
+    Embree(EmbreeMode),
+    /// The BVH: `false` = single-ray traversal, `true` = cluster traversal.
+    Bvh {
+        /// Cluster traversal.
+        cluster: bool,
+    },
+}
+
+impl Engine {
+    /// Every engine of a backend, in report order.
+    pub fn all_of(kind: BackendKind) -> Vec<Engine> {
+        match kind {
+            BackendKind::Embree => vec![
+                Engine::Embree(EmbreeMode::Single),
+                Engine::Embree(EmbreeMode::IncoherentStream),
+                Engine::Embree(EmbreeMode::CoherentStream),
+            ],
+            BackendKind::Bvh => vec![
+                Engine::Bvh { cluster: false },
+                Engine::Bvh { cluster: true },
+            ],
+        }
+    }
+
+    /// The backend it belongs to.
+    pub fn backend(self) -> BackendKind {
+        match self {
+            Engine::Embree(_) => BackendKind::Embree,
+            Engine::Bvh { .. } => BackendKind::Bvh,
+        }
+    }
+
+    /// The mode's name in reports (`single`, `incoherent-stream`, `coherent-stream`,
+    /// `cluster`).
+    pub fn mode(self) -> &'static str {
+        match self {
+            Engine::Embree(m) => m.as_str(),
+            Engine::Bvh { cluster: false } => "single",
+            Engine::Bvh { cluster: true } => "cluster",
+        }
+    }
+
+    /// The stream kind the engine's backend is called with.
+    fn kind(self) -> StreamKind {
+        match self {
+            Engine::Bvh { cluster: true } | Engine::Embree(EmbreeMode::CoherentStream) => {
+                StreamKind::Cluster
+            }
+            _ => StreamKind::Unordered,
+        }
+    }
+}
+
+/// Embree's committed scene seen through one submission mode.
+pub struct EmbreeView<'a> {
+    scene: &'a EmbreeScene,
+    mode: EmbreeMode,
+}
+
+impl<'a> EmbreeView<'a> {
+    /// `scene` traced in `mode` (`Auto` behaves as `Single`).
+    pub fn new(scene: &'a EmbreeScene, mode: EmbreeMode) -> Self {
+        EmbreeView { scene, mode }
+    }
+}
+
+impl Backend for EmbreeView<'_> {
+    fn name(&self) -> &'static str {
+        "embree"
+    }
+
+    fn intersect(&self, rays: &mut [RayHit], _kind: StreamKind) {
+        match self.mode {
+            EmbreeMode::CoherentStream => self.scene.intersect_stream(rays, StreamFlag::Coherent),
+            EmbreeMode::IncoherentStream => {
+                self.scene.intersect_stream(rays, StreamFlag::Incoherent)
+            }
+            _ => rays.iter_mut().for_each(|r| self.scene.intersect1(r)),
+        }
+    }
+
+    fn occluded(&self, rays: &mut [Ray], _kind: StreamKind) {
+        match self.mode {
+            EmbreeMode::CoherentStream => self.scene.occluded_stream(rays, StreamFlag::Coherent),
+            EmbreeMode::IncoherentStream => {
+                self.scene.occluded_stream(rays, StreamFlag::Incoherent)
+            }
+            _ => rays.iter_mut().for_each(|r| self.scene.occluded1(r)),
+        }
+    }
+}
+
+/// The built acceleration structures of one scene.
+pub struct Engines {
+    embree: EmbreeBackend,
+    bvh: Option<(BvhBackend, BvhBackend)>,
+    /// Seconds to build the Embree scene.
+    pub embree_build_s: f64,
+    /// Seconds to build the BVH (`None` when not built).
+    pub bvh_build_s: Option<f64>,
+    /// Bytes per triangle of the BVH (nodes + triangle records), when built.
+    pub bvh_bytes_per_triangle: Option<f64>,
+}
+
+impl Engines {
+    /// Builds Embree (always: the workload is generated with it) and, when asked, the BVH.
+    pub fn build(
+        device: &crate::embree::Device,
+        mesh: &Mesh,
+        with_bvh: bool,
+    ) -> Result<Engines, String> {
+        let t = Instant::now();
+        let embree =
+            EmbreeBackend::new(device, mesh, EmbreeMode::Auto).map_err(|e| e.to_string())?;
+        let embree_build_s = t.elapsed().as_secs_f64();
+        let (bvh, bvh_build_s, bpt) = if with_bvh {
+            let t = Instant::now();
+            let built = Bvh::build(mesh);
+            let s = t.elapsed().as_secs_f64();
+            let bytes = std::mem::size_of_val(built.nodes()) + std::mem::size_of_val(built.triangles());
+            let bpt = bytes as f64 / mesh.triangle_count().max(1) as f64;
+            let counting = BvhBackend::from_bvh(built.clone(), BvhMode::Cluster).with_counters(true);
+            let timed = BvhBackend::from_bvh(built, BvhMode::Cluster);
+            (Some((timed, counting)), Some(s), Some(bpt))
+        } else {
+            (None, None, None)
+        };
+        Ok(Engines {
+            embree,
+            bvh,
+            embree_build_s,
+            bvh_build_s,
+            bvh_bytes_per_triangle: bpt,
+        })
+    }
+
+    /// The Embree backend in `Auto` mode (used to build the workload).
+    pub fn embree(&self) -> &EmbreeBackend {
+        &self.embree
+    }
+
+    /// True if the engine's backend was built.
+    pub fn has(&self, e: Engine) -> bool {
+        match e {
+            Engine::Embree(_) => true,
+            Engine::Bvh { .. } => self.bvh.is_some(),
+        }
+    }
+
+    /// Traces one cluster of closest-hit records with engine `e` (no-op if not built).
+    #[inline]
+    pub fn intersect(&self, e: Engine, rays: &mut [RayHit]) {
+        match e {
+            Engine::Embree(m) => EmbreeView::new(self.embree.scene(), m).intersect(rays, e.kind()),
+            Engine::Bvh { .. } => {
+                if let Some((b, _)) = &self.bvh {
+                    b.intersect(rays, e.kind());
+                }
+            }
+        }
+    }
+
+    /// Traces one cluster of shadow rays with engine `e` (no-op if not built).
+    #[inline]
+    pub fn occluded(&self, e: Engine, rays: &mut [Ray]) {
+        match e {
+            Engine::Embree(m) => EmbreeView::new(self.embree.scene(), m).occluded(rays, e.kind()),
+            Engine::Bvh { .. } => {
+                if let Some((b, _)) = &self.bvh {
+                    b.occluded(rays, e.kind());
+                }
+            }
+        }
+    }
+
+    /// The counting twin of engine `e`, if it counts (BVH only); its counters are reset.
+    pub fn counting(&self, e: Engine) -> Option<CountingEngine<'_>> {
+        match (e, &self.bvh) {
+            (Engine::Bvh { .. }, Some((_, c))) => {
+                c.reset_stats();
+                Some(CountingEngine {
+                    backend: c,
+                    kind: e.kind(),
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
+/// A backend with counters on, for the untimed counting run.
+pub struct CountingEngine<'a> {
+    backend: &'a BvhBackend,
+    kind: StreamKind,
+}
+
+impl CountingEngine<'_> {
+    /// Traces closest-hit records, counting.
+    pub fn intersect(&self, rays: &mut [RayHit]) {
+        self.backend.intersect(rays, self.kind);
+    }
+
+    /// Traces shadow rays, counting.
+    pub fn occluded(&self, rays: &mut [Ray]) {
+        self.backend.occluded(rays, self.kind);
+    }
+
+    /// Counters since the engine was taken.
+    pub fn stats(&self) -> TraversalStats {
+        self.backend.stats().unwrap_or_default()
+    }
+}

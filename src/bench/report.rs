@@ -1,0 +1,321 @@
+//! The benchmark's results: a serde model (the `--json` shape of issue 5, with extra fields)
+//! and the terminal table.
+
+use super::engines::Engine;
+use crate::backend::TraversalStats;
+use crate::cluster::Order;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+
+/// One stored stream of the workload.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StreamInfo {
+    /// `bounce1`, `shadow1`, `bounce2`, `shadow2`.
+    pub name: String,
+    /// `closest` or `shadow`.
+    pub kind: String,
+    /// Rays in the stream.
+    pub rays: usize,
+}
+
+/// One (backend, mode, order, threads) row.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ComboResult {
+    /// `embree` or `bvh`.
+    pub backend: String,
+    /// `generation`, `random` or `clustered`.
+    pub order: String,
+    /// `single`, `incoherent-stream`, `coherent-stream` (Embree) or `single`, `cluster` (BVH).
+    pub mode: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// Tracing throughput, median over reps (million rays per second).
+    pub mrays_per_s: f64,
+    /// Slowest rep's throughput.
+    pub mrays_per_s_min: f64,
+    /// Fastest rep's throughput.
+    pub mrays_per_s_max: f64,
+    /// Ordering cost (keys + radix sort + building the ordered records), median, ns per ray.
+    pub order_ns_per_ray: f64,
+    /// Throughput counting ordering and tracing (medians).
+    pub mrays_per_s_incl_order: f64,
+    /// `mrays_per_s_incl_order` / Embree `single` random-order `mrays_per_s` (same threads).
+    pub ratio_vs_embree_random: f64,
+    /// `mrays_per_s` / Embree `single` random-order `mrays_per_s` (tracing alone).
+    pub ratio_trace_only: f64,
+    /// Ordering time / tracing time.
+    pub order_share: f64,
+    /// Clusters (work units) over all streams.
+    pub clusters: usize,
+    /// Node visits per ray (BVH counting run; a node tested for N rays counts N).
+    pub nodes_per_ray: Option<f64>,
+    /// Node loads per ray (a node loaded once for a whole cluster counts once).
+    pub node_fetches_per_ray: Option<f64>,
+    /// Ray/triangle tests per ray.
+    pub tris_per_ray: Option<f64>,
+}
+
+impl ComboResult {
+    /// A row from median/min/max trace seconds and the median ordering seconds over `rays`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        engine: Engine,
+        order: Order,
+        threads: usize,
+        rays: f64,
+        trace_s: f64,
+        trace_min_s: f64,
+        trace_max_s: f64,
+        order_s: f64,
+        clusters: usize,
+        stats: Option<TraversalStats>,
+    ) -> ComboResult {
+        let m = |s: f64| if s > 0.0 { rays / s / 1e6 } else { 0.0 };
+        let per_ray = |x: u64, st: &TraversalStats| x as f64 / st.rays.max(1) as f64;
+        ComboResult {
+            backend: engine.backend().as_str().to_string(),
+            order: order.as_str().to_string(),
+            mode: engine.mode().to_string(),
+            threads,
+            mrays_per_s: m(trace_s),
+            mrays_per_s_min: m(trace_max_s),
+            mrays_per_s_max: m(trace_min_s),
+            order_ns_per_ray: order_s / rays * 1e9,
+            mrays_per_s_incl_order: m(trace_s + order_s),
+            ratio_vs_embree_random: 0.0,
+            ratio_trace_only: 0.0,
+            order_share: if trace_s > 0.0 { order_s / trace_s } else { 0.0 },
+            clusters,
+            nodes_per_ray: stats.as_ref().map(|s| per_ray(s.nodes_visited, s)),
+            node_fetches_per_ray: stats.as_ref().map(|s| per_ray(s.node_fetches, s)),
+            tris_per_ray: stats.as_ref().map(|s| per_ray(s.triangles_tested, s)),
+        }
+    }
+
+    /// True for the reference row: Embree `rtcIntersect1` loop in random order.
+    pub fn is_baseline(&self) -> bool {
+        self.backend == "embree" && self.mode == "single" && self.order == "random"
+    }
+
+    /// Sets the two ratios from the baseline's tracing throughput (0 when missing).
+    pub fn set_baseline(&mut self, base_mrays: Option<f64>) {
+        match base_mrays {
+            Some(b) if b > 0.0 => {
+                self.ratio_vs_embree_random = self.mrays_per_s_incl_order / b;
+                self.ratio_trace_only = self.mrays_per_s / b;
+            }
+            _ => {
+                self.ratio_vs_embree_random = 0.0;
+                self.ratio_trace_only = 0.0;
+            }
+        }
+    }
+}
+
+/// One engine at one sweep value.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SweepResult {
+    /// `embree` or `bvh`.
+    pub backend: String,
+    /// Tracing mode.
+    pub mode: String,
+    /// Tracing throughput, median.
+    pub mrays_per_s: f64,
+    /// Throughput including ordering.
+    pub mrays_per_s_incl_order: f64,
+    /// As in [`ComboResult::ratio_vs_embree_random`] (baseline from the main table).
+    pub ratio_vs_embree_random: f64,
+}
+
+impl From<&ComboResult> for SweepResult {
+    fn from(r: &ComboResult) -> SweepResult {
+        SweepResult {
+            backend: r.backend.clone(),
+            mode: r.mode.clone(),
+            mrays_per_s: r.mrays_per_s,
+            mrays_per_s_incl_order: r.mrays_per_s_incl_order,
+            ratio_vs_embree_random: r.ratio_vs_embree_random,
+        }
+    }
+}
+
+/// One value of a sweep (clustered order).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SweepPoint {
+    /// `angle` or `cells`.
+    pub param: String,
+    /// The swept value.
+    pub value: f64,
+    /// Epsilon in force, degrees.
+    pub angle_deg: f64,
+    /// Origin cells per axis in force (for the largest stream when derived).
+    pub cells: u32,
+    /// Clusters over all streams.
+    pub clusters: usize,
+    /// Mean rays per cluster.
+    pub mean_cluster: f64,
+    /// Ordering cost, ns per ray.
+    pub order_ns_per_ray: f64,
+    /// One entry per engine.
+    pub results: Vec<SweepResult>,
+}
+
+/// The whole report (`clustray bench --json`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct BenchReport {
+    /// Scene path as given.
+    pub scene: String,
+    /// Triangles in the scene.
+    pub triangles: usize,
+    /// Stored secondary rays traced per combination.
+    pub rays: usize,
+    /// Camera rays traced to build the workload.
+    pub camera_rays: usize,
+    /// Whether shadow rays aim at emitters (else at a fixed sun direction).
+    pub emitter_shadows: bool,
+    /// The streams.
+    pub streams: Vec<StreamInfo>,
+    /// Timed repetitions per combination.
+    pub reps: usize,
+    /// Epsilon of the clustered order, degrees.
+    pub cluster_angle: f64,
+    /// Origin cells per axis (0 = derived from the stream size).
+    pub cluster_cells: u32,
+    /// Largest cluster.
+    pub max_cluster: u32,
+    /// Seconds to load the scene.
+    pub load_s: f64,
+    /// Seconds to build the Embree scene.
+    pub embree_build_s: f64,
+    /// Seconds to build the BVH (absent when not built).
+    pub bvh_build_s: Option<f64>,
+    /// BVH bytes per triangle (nodes + triangle records).
+    pub bvh_bytes_per_triangle: Option<f64>,
+    /// Seconds to build the workload.
+    pub workload_s: f64,
+    /// Git commit of the build, when known (`CLUSTRAY_COMMIT` at build time or `git`).
+    pub commit: Option<String>,
+    /// The main table.
+    pub results: Vec<ComboResult>,
+    /// Sweep points.
+    pub sweeps: Vec<SweepPoint>,
+}
+
+impl BenchReport {
+    /// Pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+
+    /// Parses a report written by [`BenchReport::to_json`].
+    pub fn from_json(text: &str) -> Result<BenchReport, String> {
+        serde_json::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// The readable terminal table.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "scene {} ({} triangles): {} rays ({}), {} reps, epsilon {} deg, cells {}",
+            self.scene,
+            self.triangles,
+            self.rays,
+            self.streams
+                .iter()
+                .map(|x| format!("{} {}", x.name, x.rays))
+                .collect::<Vec<_>>()
+                .join(", "),
+            self.reps,
+            self.cluster_angle,
+            if self.cluster_cells == 0 {
+                "auto".to_string()
+            } else {
+                self.cluster_cells.to_string()
+            }
+        );
+        let _ = writeln!(
+            s,
+            "build: embree {:.2} s{}; workload {:.2} s; shadow rays to {}",
+            self.embree_build_s,
+            self.bvh_build_s
+                .map(|b| format!(
+                    ", bvh {:.2} s ({:.1} B/tri)",
+                    b,
+                    self.bvh_bytes_per_triangle.unwrap_or(0.0)
+                ))
+                .unwrap_or_default(),
+            self.workload_s,
+            if self.emitter_shadows {
+                "emitters"
+            } else {
+                "the sun direction"
+            }
+        );
+        let _ = writeln!(
+            s,
+            "{:<7} {:<18} {:<10} {:>3} {:>8} {:>17} {:>8} {:>8} {:>6} {:>6} {:>7} {:>7} {:>6}",
+            "backend",
+            "mode",
+            "order",
+            "thr",
+            "Mrays/s",
+            "(min-max)",
+            "ord ns",
+            "incl ord",
+            "ratio",
+            "ord %",
+            "nodes",
+            "fetches",
+            "tris"
+        );
+        let opt = |x: Option<f64>| x.map(|v| format!("{v:.1}")).unwrap_or_else(|| "-".into());
+        for r in &self.results {
+            let _ = writeln!(
+                s,
+                "{:<7} {:<18} {:<10} {:>3} {:>8.2} {:>17} {:>8.1} {:>8.2} {:>6.2} {:>6.1} {:>7} {:>7} {:>6}",
+                r.backend,
+                r.mode,
+                r.order,
+                r.threads,
+                r.mrays_per_s,
+                format!("({:.2}-{:.2})", r.mrays_per_s_min, r.mrays_per_s_max),
+                r.order_ns_per_ray,
+                r.mrays_per_s_incl_order,
+                r.ratio_vs_embree_random,
+                r.order_share * 100.0,
+                opt(r.nodes_per_ray),
+                opt(r.node_fetches_per_ray),
+                opt(r.tris_per_ray),
+            );
+        }
+        let mut last = String::new();
+        for p in &self.sweeps {
+            if p.param != last {
+                let _ = writeln!(
+                    s,
+                    "\nsweep {}: value  clusters  mean size  ord ns/ray  | ratio vs embree random (incl. order) per engine",
+                    p.param
+                );
+                last = p.param.clone();
+            }
+            let _ = writeln!(
+                s,
+                "  {:>12} {:>9} {:>10.1} {:>11.1}  | {}",
+                p.value,
+                p.clusters,
+                p.mean_cluster,
+                p.order_ns_per_ray,
+                p.results
+                    .iter()
+                    .map(|r| format!(
+                        "{}/{} {:.2} Mrays/s x{:.2}",
+                        r.backend, r.mode, r.mrays_per_s, r.ratio_vs_embree_random
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        s
+    }
+}

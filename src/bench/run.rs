@@ -1,0 +1,477 @@
+//! Ordering and timing: every (engine, order) combination over the same stored streams,
+//! repetitions interleaved, medians with min/max.
+
+use super::engines::{BackendKind, Engine, Engines};
+use super::report::{BenchReport, ComboResult, StreamInfo, SweepPoint, SweepResult};
+use super::workload::{RayKind, Stream, Workload};
+use crate::backend::embree::EmbreeMode;
+use crate::backend::TraversalStats;
+use crate::cluster::{Cluster, ClusterParams, Order, Ordering};
+use crate::ray::{Ray, RayHit};
+use crate::render::wavefront::split_clusters;
+use crate::scene::Aabb;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Which parameter a sweep varies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SweepParam {
+    /// Direction-cell width epsilon, degrees (`--cluster-angle`).
+    Angle,
+    /// Origin grid cells per axis (`--cluster-cells`).
+    Cells,
+}
+
+impl SweepParam {
+    /// `"angle"` or `"cells"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SweepParam::Angle => "angle",
+            SweepParam::Cells => "cells",
+        }
+    }
+
+    /// Parses `angle` / `cells`.
+    pub fn parse(s: &str) -> Option<SweepParam> {
+        match s {
+            "angle" => Some(SweepParam::Angle),
+            "cells" => Some(SweepParam::Cells),
+            _ => None,
+        }
+    }
+
+    /// The default values swept.
+    pub fn default_values(self) -> Vec<f64> {
+        match self {
+            SweepParam::Angle => vec![2.0, 5.0, 10.0, 20.0, 45.0],
+            SweepParam::Cells => vec![4.0, 8.0, 16.0, 32.0, 64.0],
+        }
+    }
+}
+
+/// One combination to time: an order and an engine (`None` = order only, trace nothing; the
+/// cache-profiling baseline).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Combo {
+    /// Ray order.
+    pub order: Order,
+    /// Tracing path, or `None` for "order but do not trace".
+    pub engine: Option<Engine>,
+}
+
+/// Everything [`run`] needs besides the scene.
+#[derive(Clone, Debug)]
+pub struct BenchConfig {
+    /// Thread counts to run the main table at (each gets its own rayon pool).
+    pub threads: Vec<usize>,
+    /// Timed repetitions per combination.
+    pub reps: usize,
+    /// Clustering knobs of the clustered order.
+    pub cluster: ClusterParams,
+    /// Backends to compare.
+    pub backends: Vec<BackendKind>,
+    /// Restrict the main table to these combinations (`None` = every combination).
+    pub only: Option<Vec<Combo>>,
+    /// Run the untimed counting pass for the BVH rows.
+    pub count: bool,
+    /// Sweeps to run after the main table, each with its values.
+    pub sweeps: Vec<(SweepParam, Vec<f64>)>,
+    /// Salt of the random order.
+    pub seed: u64,
+}
+
+/// Stored records of one stream in slot order.
+#[derive(Clone, Debug)]
+pub enum Records {
+    /// Closest-hit records.
+    Closest(Vec<RayHit>),
+    /// Shadow rays.
+    Shadow(Vec<Ray>),
+}
+
+/// One stream ordered: records in slot order and the clusters over them.
+#[derive(Clone, Debug)]
+pub struct OrderedStream {
+    /// The records.
+    pub records: Records,
+    /// The work units.
+    pub clusters: Vec<Cluster>,
+}
+
+/// Orders one stream exactly as the renderer does (`order_stream` / `trace_shadows` in
+/// [`crate::render::wavefront`]): keys + radix sort ([`Ordering::compute`]), the records built
+/// in slot order, and the inverse permutation the shading stage needs. This is the cost the
+/// benchmark reports as "ordering".
+pub fn order_stream(
+    stream: &Stream,
+    order: Order,
+    params: &ClusterParams,
+    bounds: &Aabb,
+    salt: u64,
+) -> OrderedStream {
+    let rays = &stream.rays;
+    let ordering = Ordering::compute(order, params, bounds, rays.len(), salt, |i| {
+        (rays[i].org(), rays[i].dir())
+    });
+    let records = match stream.kind {
+        RayKind::Closest => Records::Closest(
+            (0..rays.len())
+                .into_par_iter()
+                .map(|slot| RayHit::new(rays[ordering.source(slot)]))
+                .collect(),
+        ),
+        RayKind::Shadow => Records::Shadow(
+            (0..rays.len())
+                .into_par_iter()
+                .map(|slot| rays[ordering.source(slot)])
+                .collect(),
+        ),
+    };
+    let inverse = ordering.inverse();
+    std::hint::black_box(&inverse);
+    OrderedStream {
+        records,
+        clusters: ordering.clusters,
+    }
+}
+
+/// Orders every stream of the workload; returns them with the seconds it took.
+fn order_all(
+    w: &Workload,
+    order: Order,
+    params: &ClusterParams,
+    bounds: &Aabb,
+    salt: u64,
+) -> (Vec<OrderedStream>, f64) {
+    let t = Instant::now();
+    let v: Vec<OrderedStream> = w
+        .streams
+        .iter()
+        .enumerate()
+        .map(|(i, s)| order_stream(s, order, params, bounds, salt ^ (i as u64) << 40))
+        .collect();
+    (v, t.elapsed().as_secs_f64())
+}
+
+/// Traces one ordered stream with `engine`, clusters in parallel (as `trace_closest` does).
+/// `work` is the scratch copy the trace writes into; the copy is not timed. Returns seconds.
+fn trace_timed(
+    engines: &Engines,
+    engine: Engine,
+    s: &OrderedStream,
+    work: &mut WorkBuffers,
+) -> f64 {
+    match &s.records {
+        Records::Closest(r) => {
+            work.closest.clear();
+            work.closest.extend_from_slice(r);
+            let t = Instant::now();
+            split_clusters(&mut work.closest, &s.clusters)
+                .into_par_iter()
+                .for_each(|c| engines.intersect(engine, c));
+            t.elapsed().as_secs_f64()
+        }
+        Records::Shadow(r) => {
+            work.shadow.clear();
+            work.shadow.extend_from_slice(r);
+            let t = Instant::now();
+            split_clusters(&mut work.shadow, &s.clusters)
+                .into_par_iter()
+                .for_each(|c| engines.occluded(engine, c));
+            t.elapsed().as_secs_f64()
+        }
+    }
+}
+
+/// Scratch copies of the records (fresh per rep: `tfar`/hit reset by copying).
+#[derive(Default)]
+struct WorkBuffers {
+    closest: Vec<RayHit>,
+    shadow: Vec<Ray>,
+}
+
+/// The untimed counting pass of a BVH engine over ordered streams.
+fn count(engines: &Engines, engine: Engine, streams: &[OrderedStream]) -> Option<TraversalStats> {
+    let c = engines.counting(engine)?;
+    for s in streams {
+        match &s.records {
+            Records::Closest(r) => {
+                let mut v = r.clone();
+                split_clusters(&mut v, &s.clusters)
+                    .into_par_iter()
+                    .for_each(|x| c.intersect(x));
+            }
+            Records::Shadow(r) => {
+                let mut v = r.clone();
+                split_clusters(&mut v, &s.clusters)
+                    .into_par_iter()
+                    .for_each(|x| c.occluded(x));
+            }
+        }
+    }
+    Some(c.stats())
+}
+
+/// Median, min and max of a non-empty sample (0s for an empty one).
+pub fn median_min_max(v: &[f64]) -> (f64, f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0, 0.0);
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    let med = if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    };
+    (med, s[0], s[n - 1])
+}
+
+/// Every combination of the configured backends, in report order.
+pub fn all_combos(backends: &[BackendKind]) -> Vec<Combo> {
+    let mut v = Vec::new();
+    for &b in backends {
+        for e in Engine::all_of(b) {
+            for order in Order::ALL {
+                v.push(Combo {
+                    order,
+                    engine: Some(e),
+                });
+            }
+        }
+    }
+    v
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| format!("cannot start {threads} worker threads: {e}"))
+}
+
+/// Runs the benchmark over `workload` and fills `report.results` and `report.sweeps`.
+/// `progress` receives one line per finished stage.
+pub fn run(
+    engines: &Engines,
+    workload: &Workload,
+    bounds: &Aabb,
+    cfg: &BenchConfig,
+    report: &mut BenchReport,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(), String> {
+    let total = workload.total_rays().max(1) as f64;
+    report.streams = workload
+        .streams
+        .iter()
+        .map(|s| StreamInfo {
+            name: s.name.to_string(),
+            kind: s.kind.as_str().to_string(),
+            rays: s.rays.len(),
+        })
+        .collect();
+    report.rays = workload.total_rays();
+    let mut combos: Vec<Combo> = cfg
+        .only
+        .clone()
+        .unwrap_or_else(|| all_combos(&cfg.backends));
+    combos.retain(|c| c.engine.is_none_or(|e| engines.has(e)));
+    let orders: Vec<Order> = Order::ALL
+        .into_iter()
+        .filter(|o| combos.iter().any(|c| c.order == *o))
+        .collect();
+    let reps = cfg.reps.max(1);
+
+    for &threads in &cfg.threads {
+        let pool = pool(threads)?;
+        let results = pool.install(|| -> Vec<ComboResult> {
+            let mut ordered: Vec<Option<Vec<OrderedStream>>> = vec![None; orders.len()];
+            let mut order_t: Vec<Vec<f64>> = vec![Vec::new(); orders.len()];
+            let mut trace_t: Vec<Vec<f64>> = vec![Vec::new(); combos.len()];
+            let mut work = WorkBuffers::default();
+            for _rep in 0..reps {
+                for (oi, &order) in orders.iter().enumerate() {
+                    let (v, s) = order_all(workload, order, &cfg.cluster, bounds, cfg.seed);
+                    order_t[oi].push(s);
+                    if ordered[oi].is_none() {
+                        ordered[oi] = Some(v);
+                    }
+                }
+                for (ci, c) in combos.iter().enumerate() {
+                    let Some(engine) = c.engine else { continue };
+                    let oi = orders.iter().position(|o| *o == c.order).unwrap_or(0);
+                    let streams = ordered[oi].as_deref().unwrap_or(&[]);
+                    let s: f64 = streams
+                        .iter()
+                        .map(|s| trace_timed(engines, engine, s, &mut work))
+                        .sum();
+                    trace_t[ci].push(s);
+                }
+            }
+            combos
+                .iter()
+                .enumerate()
+                .filter_map(|(ci, c)| {
+                    let engine = c.engine?;
+                    let oi = orders.iter().position(|o| *o == c.order).unwrap_or(0);
+                    let streams = ordered[oi].as_deref().unwrap_or(&[]);
+                    let (tmed, tmin, tmax) = median_min_max(&trace_t[ci]);
+                    let (omed, _, _) = median_min_max(&order_t[oi]);
+                    let stats = if cfg.count {
+                        count(engines, engine, streams)
+                    } else {
+                        None
+                    };
+                    let clusters: usize = streams.iter().map(|s| s.clusters.len()).sum();
+                    Some(ComboResult::new(
+                        engine, c.order, threads, total, tmed, tmin, tmax, omed, clusters, stats,
+                    ))
+                })
+                .collect()
+        });
+        let mut results = results;
+        set_ratios(&mut results);
+        progress(&format!(
+            "{} threads: {} combinations x {} reps done",
+            threads,
+            results.len(),
+            reps
+        ));
+        report.results.extend(results);
+    }
+
+    for (param, values) in &cfg.sweeps {
+        let threads = cfg.threads.iter().copied().max().unwrap_or(1);
+        let baseline = report
+            .results
+            .iter()
+            .find(|r| r.threads == threads && r.is_baseline())
+            .map(|r| r.mrays_per_s);
+        let pool = pool(threads)?;
+        let points = pool.install(|| {
+            sweep(
+                engines, workload, bounds, cfg, *param, values, threads, baseline,
+            )
+        });
+        progress(&format!(
+            "sweep {}: {} values done",
+            param.as_str(),
+            points.len()
+        ));
+        report.sweeps.extend(points);
+    }
+    Ok(())
+}
+
+/// Fills `ratio_vs_embree_random` from the Embree `single`/random row of the same threads.
+fn set_ratios(results: &mut [ComboResult]) {
+    let base = results
+        .iter()
+        .find(|r| r.is_baseline())
+        .map(|r| r.mrays_per_s);
+    for r in results.iter_mut() {
+        r.set_baseline(base);
+    }
+}
+
+/// The engines a sweep times (clustered order): the fastest cluster-capable paths.
+fn sweep_engines(engines: &Engines) -> Vec<Engine> {
+    [
+        Engine::Embree(EmbreeMode::Single),
+        Engine::Embree(EmbreeMode::CoherentStream),
+        Engine::Bvh { cluster: false },
+        Engine::Bvh { cluster: true },
+    ]
+    .into_iter()
+    .filter(|e| engines.has(*e))
+    .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    engines: &Engines,
+    workload: &Workload,
+    bounds: &Aabb,
+    cfg: &BenchConfig,
+    param: SweepParam,
+    values: &[f64],
+    threads: usize,
+    baseline: Option<f64>,
+) -> Vec<SweepPoint> {
+    let total = workload.total_rays().max(1) as f64;
+    let eng = sweep_engines(engines);
+    let params: Vec<ClusterParams> = values
+        .iter()
+        .map(|&v| {
+            let mut p = cfg.cluster;
+            match param {
+                SweepParam::Angle => p.angle_deg = v as f32,
+                SweepParam::Cells => p.cells = v.round().max(1.0) as u32,
+            }
+            p
+        })
+        .collect();
+    let reps = cfg.reps.max(1);
+    let mut ordered: Vec<Option<Vec<OrderedStream>>> = vec![None; params.len()];
+    let mut order_t = vec![Vec::new(); params.len()];
+    let mut trace_t = vec![vec![Vec::new(); eng.len()]; params.len()];
+    let mut work = WorkBuffers::default();
+    for _rep in 0..reps {
+        for (pi, p) in params.iter().enumerate() {
+            let (v, s) = order_all(workload, Order::Clustered, p, bounds, cfg.seed);
+            order_t[pi].push(s);
+            if ordered[pi].is_none() {
+                ordered[pi] = Some(v);
+            }
+            let streams = ordered[pi].as_deref().unwrap_or(&[]);
+            for (ei, &e) in eng.iter().enumerate() {
+                let s: f64 = streams
+                    .iter()
+                    .map(|s| trace_timed(engines, e, s, &mut work))
+                    .sum();
+                trace_t[pi][ei].push(s);
+            }
+        }
+    }
+    params
+        .iter()
+        .enumerate()
+        .map(|(pi, p)| {
+            let streams = ordered[pi].as_deref().unwrap_or(&[]);
+            let clusters: usize = streams.iter().map(|s| s.clusters.len()).sum();
+            let (omed, _, _) = median_min_max(&order_t[pi]);
+            let results = eng
+                .iter()
+                .enumerate()
+                .map(|(ei, &e)| {
+                    let (tmed, tmin, tmax) = median_min_max(&trace_t[pi][ei]);
+                    let mut r = ComboResult::new(
+                        e,
+                        Order::Clustered,
+                        threads,
+                        total,
+                        tmed,
+                        tmin,
+                        tmax,
+                        omed,
+                        clusters,
+                        None,
+                    );
+                    r.set_baseline(baseline);
+                    SweepResult::from(&r)
+                })
+                .collect();
+            SweepPoint {
+                param: param.as_str().to_string(),
+                value: values[pi],
+                angle_deg: p.angle_deg as f64,
+                cells: p.origin_cells_for(workload.total_rays() / workload.streams.len().max(1)),
+                clusters,
+                mean_cluster: total / clusters.max(1) as f64,
+                order_ns_per_ray: omed / total * 1e9,
+                results,
+            }
+        })
+        .collect()
+}

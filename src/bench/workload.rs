@@ -1,0 +1,273 @@
+//! The benchmark's ray workload: the secondary rays a render of the scene would trace, built
+//! once and stored.
+//!
+//! Camera rays (one per pixel, jittered) are traced; at every primary hit the renderer's own
+//! building blocks ([`bsdf::sample`], [`Lights::sample`], [`offset_origin`], [`PathRng`]) make
+//! the first bounce's continuation ray and its next-event shadow ray; the continuation rays are
+//! traced and the second bounce's rays are made the same way. A scene without emitters gets
+//! shadow rays towards a fixed sun direction instead (occlusion to infinity). The four streams
+//! (`bounce1`, `shadow1`, `bounce2`, `shadow2`) are what the benchmark orders and traces.
+
+use crate::backend::{Backend, StreamKind};
+use crate::ray::{Ray, RayHit};
+use crate::render::bsdf;
+use crate::render::camera::Camera;
+use crate::render::light::{winding_normal, Lights};
+use crate::render::offset::offset_origin;
+use crate::render::sampler::{dim, PathRng};
+use crate::scene::Scene;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Direction of the sun used for shadow rays when the scene has no emitter (towards the light).
+pub const SUN_DIRECTION: Vec3 = Vec3::new(0.267_261_24, 0.801_783_7, 0.534_522_5);
+
+/// What a stream's rays ask.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RayKind {
+    /// Closest-hit queries (continuation rays), traced as 80-byte [`RayHit`] records.
+    Closest,
+    /// Occlusion queries (next-event shadow rays), traced as 48-byte [`Ray`] records.
+    Shadow,
+}
+
+impl RayKind {
+    /// `"closest"` or `"shadow"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RayKind::Closest => "closest",
+            RayKind::Shadow => "shadow",
+        }
+    }
+}
+
+/// One stored stream, in generation order (camera pixel order).
+#[derive(Clone, Debug)]
+pub struct Stream {
+    /// `bounce1`, `shadow1`, `bounce2` or `shadow2`.
+    pub name: &'static str,
+    /// Query type.
+    pub kind: RayKind,
+    /// The rays; `id` is the index in this vector.
+    pub rays: Vec<Ray>,
+}
+
+/// Knobs of [`Workload::build`].
+#[derive(Clone, Copy, Debug)]
+pub struct WorkloadParams {
+    /// Upper bound on the total number of stored secondary rays (every camera path yields at
+    /// most four: two bounces and their shadow rays).
+    pub max_rays: usize,
+    /// Image aspect ratio (width / height) of the camera.
+    pub aspect: f32,
+    /// Random seed (the renderer's `--seed`).
+    pub seed: u32,
+}
+
+/// The stored workload.
+#[derive(Clone, Debug)]
+pub struct Workload {
+    /// Camera image width used to spawn the paths.
+    pub width: u32,
+    /// Camera image height.
+    pub height: u32,
+    /// Camera rays traced (not part of the benchmark streams).
+    pub camera_rays: usize,
+    /// True when shadow rays go to the scene's emitters, false for the fixed sun direction.
+    pub emitter_shadows: bool,
+    /// The streams, in depth order.
+    pub streams: Vec<Stream>,
+}
+
+impl Workload {
+    /// Builds the workload of `scene`, tracing camera and first-bounce rays with `tracer`
+    /// (Embree in the benchmark). Cost: two traced streams plus shading, linear in the rays.
+    pub fn build(scene: &Scene, tracer: &dyn Backend, p: &WorkloadParams) -> Workload {
+        let paths = (p.max_rays / 4).max(1);
+        let aspect = if p.aspect.is_finite() && p.aspect > 0.0 {
+            p.aspect
+        } else {
+            1.0
+        };
+        let width = ((paths as f64 * aspect as f64).sqrt().round() as usize).clamp(1, paths);
+        let height = (paths / width).max(1);
+        let camera = Camera::new(&scene.camera, width as u32, height as u32);
+        let lights = Lights::new(scene);
+        let seed = p.seed;
+
+        let mut primary: Vec<RayHit> = (0..width * height)
+            .into_par_iter()
+            .map(|pixel| {
+                let rng = PathRng::new(seed, pixel as u32, 0);
+                let (x, y) = ((pixel % width) as u32, (pixel / width) as u32);
+                let dir = camera.direction(x, y, rng.get(0, dim::PIXEL_X), rng.get(0, dim::PIXEL_Y));
+                RayHit::new(Ray::new(
+                    camera.origin(),
+                    dir,
+                    0.0,
+                    f32::INFINITY,
+                    pixel as u32,
+                ))
+            })
+            .collect();
+        trace_chunks(tracer, &mut primary, StreamKind::Primary);
+
+        let (bounce1, shadow1) = scatter_all(scene, &lights, &primary, 1, seed);
+        let mut traced1: Vec<RayHit> = bounce1.iter().map(|&r| RayHit::new(r)).collect();
+        trace_chunks(tracer, &mut traced1, StreamKind::Unordered);
+        // `traced1[i].ray.id` is the pixel of bounce-1 ray i.
+        let (bounce2, shadow2) = scatter_all(scene, &lights, &traced1, 2, seed);
+
+        // Ids become stream indices (the pixel was only needed to seed the next bounce).
+        let stream = |name, kind, v: Vec<Ray>| Stream {
+            name,
+            kind,
+            rays: v
+                .into_iter()
+                .enumerate()
+                .map(|(i, r)| Ray { id: i as u32, ..r })
+                .collect(),
+        };
+        Workload {
+            width: width as u32,
+            height: height as u32,
+            camera_rays: primary.len(),
+            emitter_shadows: !lights.is_empty(),
+            streams: vec![
+                stream("bounce1", RayKind::Closest, bounce1),
+                stream("shadow1", RayKind::Shadow, shadow1),
+                stream("bounce2", RayKind::Closest, bounce2),
+                stream("shadow2", RayKind::Shadow, shadow2),
+            ],
+        }
+    }
+
+    /// Total stored rays over all streams.
+    pub fn total_rays(&self) -> usize {
+        self.streams.iter().map(|s| s.rays.len()).sum()
+    }
+
+    /// The first `n` rays of every stream at most (keeps test and profiling runs small).
+    pub fn truncate_each(&mut self, n: usize) {
+        for s in &mut self.streams {
+            s.rays.truncate(n);
+        }
+    }
+}
+
+/// Traces `rays` in parallel chunks of 4096 (workload building only; not timed).
+fn trace_chunks(tracer: &dyn Backend, rays: &mut [RayHit], kind: StreamKind) {
+    rays.par_chunks_mut(4096)
+        .for_each(|c| tracer.intersect(c, kind));
+}
+
+/// Shades every traced ray of `traced` (whose `ray.id` is its pixel) as scattering event `k`
+/// and returns the continuation and shadow rays (their `id` = pixel), in input order.
+fn scatter_all(
+    scene: &Scene,
+    lights: &Lights,
+    traced: &[RayHit],
+    k: u32,
+    seed: u32,
+) -> (Vec<Ray>, Vec<Ray>) {
+    let outs: Vec<(Option<Ray>, Option<Ray>)> = traced
+        .par_iter()
+        .map(|rh| scatter(scene, lights, rh, k, seed))
+        .collect();
+    let mut next = Vec::with_capacity(outs.len());
+    let mut shadow = Vec::with_capacity(outs.len());
+    for (n, s) in outs {
+        next.extend(n);
+        shadow.extend(s);
+    }
+    (next, shadow)
+}
+
+/// One hit, shaded the way the renderer's `shade` makes rays: the NEE shadow ray (non-delta
+/// materials; to an emitter, else to the sun) and the BSDF continuation ray.
+fn scatter(
+    scene: &Scene,
+    lights: &Lights,
+    rh: &RayHit,
+    k: u32,
+    seed: u32,
+) -> (Option<Ray>, Option<Ray>) {
+    if !rh.is_hit() {
+        return (None, None);
+    }
+    let pixel = rh.ray.id;
+    let t = rh.hit.prim_id as usize;
+    if t >= scene.mesh.triangle_count() {
+        return (None, None);
+    }
+    let Some(mat) = scene
+        .mesh
+        .material_ids
+        .get(t)
+        .and_then(|&m| scene.materials.get(m as usize))
+    else {
+        return (None, None);
+    };
+    let ray_dir = rh.ray.dir();
+    let Some(wo) = (-ray_dir).try_normalize() else {
+        return (None, None);
+    };
+    let [a, b, c] = scene.mesh.triangle(t);
+    let (u, v) = (rh.hit.u, rh.hit.v);
+    let p = a * (1.0 - u - v) + b * u + c * v;
+    let n_wind = winding_normal(scene, t).try_normalize().unwrap_or(Vec3::Z);
+    let outside = n_wind.dot(wo) > 0.0;
+    let ng = if outside { n_wind } else { -n_wind };
+    let mut ns = scene.mesh.shading_normal(t, u, v).unwrap_or(n_wind);
+    if ns.dot(ng) < 0.0 {
+        ns = -ns;
+    }
+    let rng = PathRng::new(seed, pixel, 0);
+    let mut shadow = None;
+    if !mat.is_specular() {
+        if lights.is_empty() {
+            if SUN_DIRECTION.dot(ng) > 0.0 {
+                shadow = Some(Ray::new(
+                    offset_origin(p, ng),
+                    SUN_DIRECTION,
+                    0.0,
+                    f32::INFINITY,
+                    pixel,
+                ));
+            }
+        } else if let Some(ls) = lights.sample(
+            scene,
+            rng.get(k, dim::LIGHT_PICK),
+            rng.get(k, dim::LIGHT_U),
+            rng.get(k, dim::LIGHT_V),
+        ) {
+            let d = ls.point - p;
+            let dist2 = d.length_squared();
+            let wi = d / dist2.sqrt();
+            let cos_l = -wi.dot(ls.normal);
+            if cos_l > 0.0 && wi.dot(ng) > 0.0 && dist2 > 0.0 {
+                let (f, _) = bsdf::eval(mat, wo, wi, ns);
+                if f.max_element() > 0.0 {
+                    let org = offset_origin(p, ng);
+                    let target = offset_origin(ls.point, ls.normal);
+                    shadow = Some(Ray::new(org, target - org, 0.0, 1.0 - 1e-4, pixel));
+                }
+            }
+        }
+    }
+    let next = bsdf::sample(
+        mat,
+        wo,
+        ns,
+        ng,
+        outside,
+        rng.get(k, dim::BSDF_LOBE),
+        rng.get(k, dim::BSDF_U),
+        rng.get(k, dim::BSDF_V),
+    )
+    .map(|bs| {
+        let side = if bs.wi.dot(ng) > 0.0 { ng } else { -ng };
+        Ray::new(offset_origin(p, side), bs.wi, 0.0, f32::INFINITY, pixel)
+    });
+    (next, shadow)
+}

@@ -1,0 +1,371 @@
+//! `clustray bench`: build a scene's secondary-ray workload once and trace it with every
+//! backend, mode and order; print a table or JSON, run sweeps, write PNG charts.
+
+use super::CliError;
+use clap::Args;
+use clustray::bench::{
+    all_combos, plot, run, BackendKind, BenchConfig, BenchReport, Combo, Engines,
+    SweepParam, Workload, WorkloadParams,
+};
+use clustray::cluster::{ClusterParams, Order};
+use clustray::embree::Device;
+use clustray::scene::{load_obj, LoadOptions, Sidecar};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `clustray bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scene file (Wavefront OBJ). May be left out with `--ladder`.
+    pub scene: Option<PathBuf>,
+    /// Sidecar TOML whose `[camera]` (and width/height for the aspect) replaces the scene's
+    /// (default: the sidecar beside the scene, else a camera framing the bounds).
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Multiply every vertex position by this after loading (conference: 0.003 for metres);
+    /// the camera is taken in the scaled units.
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f32,
+    /// Upper bound on the stored secondary rays (the four streams together).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub rays: usize,
+    /// Thread counts, comma-separated (default: all cores).
+    #[arg(long, value_delimiter = ',')]
+    pub threads: Vec<usize>,
+    /// Timed repetitions per combination (interleaved).
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+    /// Print the report as JSON on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the JSON report to this file.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Sweeps to run: angle, cells (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    pub sweep: Vec<String>,
+    /// Epsilon values of the angle sweep, degrees.
+    #[arg(long, value_delimiter = ',', default_value = "2,5,10,20,45")]
+    pub sweep_angles: Vec<f64>,
+    /// Origin-cell counts of the cells sweep.
+    #[arg(long, value_delimiter = ',', default_value = "4,8,16,32,64")]
+    pub sweep_cells: Vec<f64>,
+    /// Write PNG charts into this directory.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Plot speed-up vs scene size from these JSON reports (with `--plot`); runs nothing else
+    /// when no scene is given.
+    #[arg(long, value_delimiter = ',')]
+    pub ladder: Vec<PathBuf>,
+    /// Backends to compare, comma-separated: embree, bvh.
+    #[arg(long, value_delimiter = ',', default_value = "embree,bvh")]
+    pub backend: Vec<String>,
+    /// Direction-cell width epsilon in degrees, (0, 90].
+    #[arg(long, default_value_t = 10.0)]
+    pub cluster_angle: f32,
+    /// Origin grid cells per axis (0 = derive from the ray count).
+    #[arg(long, default_value_t = 0)]
+    pub cluster_cells: u32,
+    /// Largest cluster; larger ones are split.
+    #[arg(long, default_value_t = 1024)]
+    pub max_cluster: u32,
+    /// Time only ORDER,BACKEND[,MODE] (e.g. `clustered,bvh,cluster`); BACKEND `none` orders
+    /// but traces nothing (the cache-profiling baseline).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// Skip the untimed BVH counting run.
+    #[arg(long)]
+    pub no_count: bool,
+    /// Random seed of the workload and the random order.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u32,
+    /// No progress lines on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+fn parse_only(only: &[String], backends: &[BackendKind]) -> Result<Option<Vec<Combo>>, CliError> {
+    if only.is_empty() {
+        return Ok(None);
+    }
+    let bad = || {
+        CliError::usage(format!(
+            "--only {}: expected ORDER,BACKEND[,MODE] (ORDER generation|random|clustered, BACKEND embree|bvh|none)",
+            only.join(",")
+        ))
+    };
+    if only.len() < 2 || only.len() > 3 {
+        return Err(bad());
+    }
+    let order: Order = only[0].parse().map_err(|_| bad())?;
+    if only[1] == "none" {
+        return Ok(Some(vec![Combo {
+            order,
+            engine: None,
+        }]));
+    }
+    let kind = BackendKind::parse(&only[1]).ok_or_else(bad)?;
+    if !backends.contains(&kind) {
+        return Err(CliError::usage(format!(
+            "--only {}: backend {} is not in --backend",
+            only.join(","),
+            only[1]
+        )));
+    }
+    let v: Vec<Combo> = all_combos(&[kind])
+        .into_iter()
+        .filter(|c| c.order == order)
+        .filter(|c| only.len() < 3 || c.engine.is_some_and(|e| e.mode() == only[2]))
+        .collect();
+    if v.is_empty() {
+        return Err(bad());
+    }
+    Ok(Some(v))
+}
+
+/// Runs `clustray bench`.
+pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
+    let mut backends = Vec::new();
+    for b in &a.backend {
+        let k = BackendKind::parse(b).ok_or_else(|| {
+            CliError::usage(format!("--backend {b}: expected embree or bvh"))
+        })?;
+        if !backends.contains(&k) {
+            backends.push(k);
+        }
+    }
+    backends.sort();
+    let mut sweeps = Vec::new();
+    for s in &a.sweep {
+        let p = SweepParam::parse(s)
+            .ok_or_else(|| CliError::usage(format!("--sweep {s}: expected angle or cells")))?;
+        let values = match p {
+            SweepParam::Angle => a.sweep_angles.clone(),
+            SweepParam::Cells => a.sweep_cells.clone(),
+        };
+        for &v in &values {
+            let ok = match p {
+                SweepParam::Angle => v > 0.0 && v <= 90.0,
+                SweepParam::Cells => (1.0..=1024.0).contains(&v),
+            };
+            if !ok {
+                return Err(CliError::usage(format!(
+                    "sweep {s} value {v} out of range (angle (0, 90], cells 1..1024)"
+                )));
+            }
+        }
+        sweeps.push((p, values));
+    }
+    let threads = if a.threads.is_empty() {
+        vec![std::thread::available_parallelism().map_or(1, |n| n.get())]
+    } else {
+        a.threads.clone()
+    };
+    if threads.iter().any(|&t| t == 0 || t > 4096) {
+        return Err(CliError::usage("--threads values must be between 1 and 4096"));
+    }
+    if a.rays == 0 || a.reps == 0 || a.reps > 1000 {
+        return Err(CliError::usage(
+            "--rays must be positive and --reps between 1 and 1000",
+        ));
+    }
+    if !(a.scale.is_finite() && a.scale > 0.0) {
+        return Err(CliError::usage(format!("--scale {} must be positive", a.scale)));
+    }
+    let cluster = ClusterParams {
+        angle_deg: a.cluster_angle,
+        cells: a.cluster_cells,
+        max_cluster: a.max_cluster,
+        ..ClusterParams::default()
+    };
+    cluster.validate().map_err(CliError::usage)?;
+    let only = parse_only(&a.only, &backends)?;
+    if !a.ladder.is_empty() && a.plot.is_none() {
+        return Err(CliError::usage("--ladder needs --plot DIR"));
+    }
+
+    let mut ladder = Vec::new();
+    for p in &a.ladder {
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| CliError::failed(format!("{}: {e}", p.display())))?;
+        ladder.push(
+            BenchReport::from_json(&text)
+                .map_err(|e| CliError::failed(format!("{}: {e}", p.display())))?,
+        );
+    }
+    if !ladder.is_empty() {
+        if let Some(dir) = &a.plot {
+            let f = plot::plot_ladder(&ladder, dir).map_err(CliError::failed)?;
+            eprintln!("wrote {}", f.display());
+        }
+    }
+    let Some(scene_path) = a.scene.clone() else {
+        if ladder.is_empty() {
+            return Err(CliError::usage("a SCENE is required (or --ladder with --plot)"));
+        }
+        return Ok(());
+    };
+    if !scene_path.is_file() {
+        return Err(CliError::usage(format!(
+            "{}: scene file not found",
+            scene_path.display()
+        )));
+    }
+
+    let cfg = BenchConfig {
+        threads,
+        reps: a.reps,
+        cluster,
+        backends: backends.clone(),
+        only,
+        count: !a.no_count,
+        sweeps,
+        seed: a.seed as u64,
+    };
+    let report = bench_scene(&a, &scene_path, &cfg)?;
+    if a.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.table());
+    }
+    if let Some(o) = &a.out {
+        write_atomic(o, report.to_json().as_bytes())?;
+    }
+    if let Some(dir) = &a.plot {
+        for f in plot::plot_report(&report, dir).map_err(CliError::failed)? {
+            eprintln!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| CliError::failed(format!("{}: {e}", path.display())))
+}
+
+fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=12"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchReport, CliError> {
+    let say = |s: &str| {
+        if !a.quiet {
+            eprintln!("bench: {s}");
+        }
+    };
+    let t = Instant::now();
+    let mut scene = load_obj(path, &LoadOptions::default())
+        .map_err(|e| CliError::failed(e.to_string()))?;
+    for w in &scene.warnings {
+        if !a.quiet {
+            eprintln!("clustray: warning: {w}");
+        }
+    }
+    let mut aspect = 1.0f32;
+    let sidecar = match &a.camera {
+        Some(c) => Some(
+            Sidecar::load(c)
+                .map_err(|e| CliError::failed(e.to_string()))?
+                .ok_or_else(|| CliError::usage(format!("--camera {}: not found", c.display())))?,
+        ),
+        None => Sidecar::load(&Sidecar::path_for(path)).map_err(|e| CliError::failed(e.to_string()))?,
+    };
+    if a.scale != 1.0 {
+        for p in &mut scene.mesh.positions {
+            *p = p.map(|x| x * a.scale);
+        }
+        scene.camera.position *= a.scale;
+        scene.camera.target *= a.scale;
+    }
+    if let Some(sc) = &sidecar {
+        if let (Some(w), Some(h)) = (sc.width, sc.height) {
+            aspect = w as f32 / h as f32;
+        }
+        if let (Some(c), Some(_)) = (&sc.camera, &a.camera) {
+            if let Some(p) = c.position {
+                scene.camera.position = Vec3::from(p);
+            }
+            if let Some(t) = c.target {
+                scene.camera.target = Vec3::from(t);
+            }
+            if let Some(u) = c.up {
+                scene.camera.up = Vec3::from(u);
+            }
+            if let Some(f) = c.fov {
+                scene.camera.fov_y_deg = f;
+            }
+        }
+    }
+    let load_s = t.elapsed().as_secs_f64();
+    say(&format!(
+        "loaded {} ({} triangles) in {load_s:.2} s",
+        path.display(),
+        scene.mesh.triangle_count()
+    ));
+    let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
+    let engines = Engines::build(&device, &scene.mesh, cfg.backends.contains(&BackendKind::Bvh))
+        .map_err(CliError::failed)?;
+    say(&format!(
+        "built embree in {:.2} s{}",
+        engines.embree_build_s,
+        engines
+            .bvh_build_s
+            .map(|s| format!(", bvh in {s:.2} s"))
+            .unwrap_or_default()
+    ));
+    let t = Instant::now();
+    let workload = Workload::build(
+        &scene,
+        engines.embree(),
+        &WorkloadParams {
+            max_rays: a.rays,
+            aspect,
+            seed: a.seed,
+        },
+    );
+    let workload_s = t.elapsed().as_secs_f64();
+    say(&format!(
+        "workload: {} rays from {} camera rays ({}x{}) in {workload_s:.2} s",
+        workload.total_rays(),
+        workload.camera_rays,
+        workload.width,
+        workload.height
+    ));
+    if workload.total_rays() == 0 {
+        return Err(CliError::failed(format!(
+            "{}: the camera sees nothing, so there are no secondary rays (give --camera)",
+            path.display()
+        )));
+    }
+    let mut report = BenchReport {
+        scene: path.display().to_string(),
+        triangles: scene.mesh.triangle_count(),
+        camera_rays: workload.camera_rays,
+        emitter_shadows: workload.emitter_shadows,
+        reps: cfg.reps,
+        cluster_angle: cfg.cluster.angle_deg as f64,
+        cluster_cells: cfg.cluster.cells,
+        max_cluster: cfg.cluster.max_cluster,
+        load_s,
+        embree_build_s: engines.embree_build_s,
+        bvh_build_s: engines.bvh_build_s,
+        bvh_bytes_per_triangle: engines.bvh_bytes_per_triangle,
+        workload_s,
+        commit: git_commit(),
+        ..BenchReport::default()
+    };
+    let bounds = scene.mesh.bounds();
+    run(&engines, &workload, &bounds, cfg, &mut report, &mut |s| say(s))
+        .map_err(CliError::failed)?;
+    Ok(report)
+}
