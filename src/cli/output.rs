@@ -1,38 +1,43 @@
-//! Writing the render's files.
+//! Writing the render's files: the sRGB beauty PNG and the multi-layer EXR (`beauty` as the
+//! default `R,G,B` layer, then `direct`, `specular`, `indirect`, `caustics`, `albedo`,
+//! `normal.X/Y/Z` and `depth.Z`), each through a temp file renamed at the end.
 
 use super::CliError;
-use clustray::render::Film;
+use clustray::image_io::{write_exr, write_png, ExrLayer};
+use clustray::render::{Film, Layer};
 use std::path::Path;
+
+fn arrays(v: Vec<glam::Vec3>) -> Vec<[f32; 3]> {
+    v.into_iter().map(|p| p.to_array()).collect()
+}
 
 /// Writes the beauty PNG (and the EXR when asked).
 pub fn write_outputs(film: &Film, png: &Path, exr: Option<&Path>) -> Result<(), CliError> {
-    let beauty = film.beauty_mean();
-    let rgb: Vec<[f32; 3]> = beauty.iter().map(|v| v.to_array()).collect();
-    write_png_tmp(png, film.width, film.height, &rgb)?;
-    if let Some(e) = exr {
-        return Err(CliError::failed(format!(
-            "{}: EXR output not available yet",
-            e.display()
-        )));
+    let beauty = arrays(film.beauty_mean());
+    write_png(png, film.width, film.height, &beauty)
+        .map_err(|e| CliError::failed(e.to_string()))?;
+    if let Some(path) = exr {
+        let layers: Vec<Vec<[f32; 3]>> = [
+            Layer::Direct,
+            Layer::Specular,
+            Layer::Indirect,
+            Layer::Caustics,
+        ]
+        .iter()
+        .map(|&l| arrays(film.layer_mean(l)))
+        .collect();
+        let albedo = arrays(film.albedo_mean());
+        let normal = arrays(film.normal_mean());
+        let depth = film.depth_mean();
+        let mut all = vec![ExrLayer::rgb("", &beauty)];
+        for (name, data) in Layer::NAMES.iter().zip(&layers) {
+            all.push(ExrLayer::rgb(name, data));
+        }
+        all.push(ExrLayer::rgb("albedo", &albedo));
+        all.push(ExrLayer::xyz("normal", &normal));
+        all.push(ExrLayer::z("depth", &depth));
+        write_exr(path, film.width, film.height, &all)
+            .map_err(|e| CliError::failed(e.to_string()))?;
     }
     Ok(())
-}
-
-fn write_png_tmp(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), CliError> {
-    let enc = |x: f32| -> u8 {
-        let x = x.clamp(0.0, 1.0);
-        let s = if x <= 0.0031308 {
-            12.92 * x
-        } else {
-            1.055 * x.powf(1.0 / 2.4) - 0.055
-        };
-        (s * 255.0 + 0.5) as u8
-    };
-    let buf: Vec<u8> = rgb.iter().flat_map(|p| p.map(enc)).collect();
-    let img =
-        image::RgbImage::from_raw(w, h, buf).ok_or_else(|| CliError::failed("bad image size"))?;
-    let tmp = path.with_extension("png.tmp");
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .map_err(|e| CliError::failed(format!("{}: {e}", path.display())))?;
-    std::fs::rename(&tmp, path).map_err(|e| CliError::failed(format!("{}: {e}", path.display())))
 }

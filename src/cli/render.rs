@@ -2,6 +2,7 @@
 
 use super::CliError;
 use clap::Args;
+use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
 use clustray::backend::Backend;
 use clustray::cluster::{ClusterParams, Order};
@@ -40,9 +41,12 @@ pub struct RenderArgs {
     /// Largest cluster; larger ones are split.
     #[arg(long, default_value_t = 1024)]
     pub max_cluster: u32,
-    /// Tracing backend: embree.
+    /// Tracing backend: embree or bvh (clustray's own BVH).
     #[arg(long, default_value = "embree")]
     pub backend: String,
+    /// How the BVH backend traces a cluster: cluster (one walk for all rays) or single.
+    #[arg(long, default_value = "cluster")]
+    pub bvh_mode: String,
     /// How Embree is given each cluster: auto, coherent-stream, incoherent-stream, single.
     #[arg(long, default_value = "auto")]
     pub embree_mode: String,
@@ -68,35 +72,7 @@ pub struct RenderArgs {
 
 /// An output path must be in an existing, writable directory; checked before rendering.
 fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        return Err(CliError::usage(format!(
-            "{flag} {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        )));
-    }
-    if path.is_dir() {
-        return Err(CliError::usage(format!(
-            "{flag} {} is a directory",
-            path.display()
-        )));
-    }
-    let probe = dir.join(format!(".clustray-probe-{}", std::process::id()));
-    match std::fs::File::create(&probe) {
-        Ok(_) => {
-            let _ = std::fs::remove_file(&probe);
-            Ok(())
-        }
-        Err(e) => Err(CliError::usage(format!(
-            "{flag} {}: directory {} is not writable ({e})",
-            path.display(),
-            dir.display()
-        ))),
-    }
+    clustray::image_io::check_output_path(path).map_err(|e| CliError::usage(format!("{flag}: {e}")))
 }
 
 /// Runs `clustray render`.
@@ -107,9 +83,15 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             a.embree_mode
         ))
     })?;
-    if a.backend != "embree" {
+    let bvh_mode = BvhMode::parse(&a.bvh_mode).ok_or_else(|| {
+        CliError::usage(format!(
+            "--bvh-mode {}: expected single or cluster",
+            a.bvh_mode
+        ))
+    })?;
+    if a.backend != "embree" && a.backend != "bvh" {
         return Err(CliError::usage(format!(
-            "--backend {}: expected embree",
+            "--backend {}: expected embree or bvh",
             a.backend
         )));
     }
@@ -152,13 +134,14 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         .num_threads(a.threads.unwrap_or(0))
         .build()
         .map_err(|e| CliError::failed(format!("cannot start worker threads: {e}")))?;
-    pool.install(|| render_with(&a, &settings, embree_mode))
+    pool.install(|| render_with(&a, &settings, embree_mode, bvh_mode))
 }
 
 fn render_with(
     a: &RenderArgs,
     settings: &RenderSettings,
     mode: EmbreeMode,
+    bvh_mode: BvhMode,
 ) -> Result<(), CliError> {
     let t_load = Instant::now();
     let scene =
@@ -166,11 +149,15 @@ fn render_with(
     for w in &scene.warnings {
         eprintln!("clustray: warning: {w}");
     }
-    let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
-    let backend: Box<dyn Backend> = Box::new(
-        EmbreeBackend::new(&device, &scene.mesh, mode)
-            .map_err(|e| CliError::failed(e.to_string()))?,
-    );
+    let backend: Box<dyn Backend> = if a.backend == "bvh" {
+        Box::new(BvhBackend::new(&scene.mesh, bvh_mode))
+    } else {
+        let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
+        Box::new(
+            EmbreeBackend::new(&device, &scene.mesh, mode)
+                .map_err(|e| CliError::failed(e.to_string()))?,
+        )
+    };
     let load_s = t_load.elapsed().as_secs_f64();
     if scene.emissive_triangles().is_empty() && scene.environment.max_element() <= 0.0 {
         eprintln!(
@@ -204,6 +191,14 @@ fn render_with(
     Ok(())
 }
 
+/// `println!` that ignores a closed stdout (e.g. piped into `head`) instead of panicking.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 fn print_summary(
     a: &RenderArgs,
     scene: &clustray::scene::Scene,
@@ -212,7 +207,7 @@ fn print_summary(
     load_s: f64,
 ) {
     let rays = stats.total_rays();
-    println!(
+    outln!(
         "rendered {} ({} triangles) {}x{} at {} spp, order {}, backend {}: {:.2} s, {} rays, {:.2} Mrays/s (scene load + build {:.2} s)",
         a.scene.display(),
         scene.mesh.triangle_count(),
@@ -226,9 +221,9 @@ fn print_summary(
         rays as f64 / stats.seconds / 1e6,
         load_s
     );
-    println!("depth       rays     shadow   clusters  mean  max   order ms  trace ms  shade ms");
+    outln!("depth       rays     shadow   clusters  mean  max   order ms  trace ms  shade ms");
     for (d, ds) in stats.depths.iter().enumerate() {
-        println!(
+        outln!(
             "{d:5} {:10} {:10} {:10} {:5.0} {:4} {:10.1} {:9.1} {:9.1}",
             ds.rays,
             ds.shadow_rays,
@@ -245,15 +240,15 @@ fn print_summary(
         );
     }
     let (o, t, sh) = stats.stage_seconds();
-    println!(
+    outln!(
         "total: ordering {:.1} ms, tracing {:.1} ms, shading {:.1} ms; {} pass(es)",
         o * 1e3,
         t * 1e3,
         sh * 1e3,
         stats.passes
     );
-    println!("wrote {}", a.out.display());
+    outln!("wrote {}", a.out.display());
     if let Some(e) = &a.exr {
-        println!("wrote {}", e.display());
+        outln!("wrote {}", e.display());
     }
 }

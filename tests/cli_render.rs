@@ -1,0 +1,217 @@
+//! The `clustray render` command as a user runs it.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn clustray(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_clustray"))
+        .args(args)
+        .output()
+        .expect("run clustray")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scene() -> String {
+    common::root()
+        .join("scenes/cornell-box.obj")
+        .display()
+        .to_string()
+}
+
+fn render(dir: &Path, tag: &str, extra: &[&str]) -> (Vec<u8>, Vec<u8>) {
+    let png = dir.join(format!("{tag}.png"));
+    let exr = dir.join(format!("{tag}.exr"));
+    let mut args = vec![
+        "render",
+        &scene_str(),
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--spp",
+        "4",
+        "--quiet",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    args.extend(["--out".into(), png.display().to_string()]);
+    args.extend(["--exr".into(), exr.display().to_string()]);
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = clustray(&refs);
+    assert!(
+        out.status.success(),
+        "clustray {refs:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (std::fs::read(png).unwrap(), std::fs::read(exr).unwrap())
+}
+
+fn scene_str() -> String {
+    scene()
+}
+
+#[test]
+fn orders_and_threads_give_byte_identical_files() {
+    let dir = tmpdir("cli_orders");
+    for backend in ["embree", "bvh"] {
+        let base = render(
+            &dir,
+            &format!("{backend}-gen"),
+            &["--backend", backend, "--order", "generation"],
+        );
+        for (tag, extra) in [
+            ("random", vec!["--order", "random"]),
+            ("clustered", vec!["--order", "clustered"]),
+            (
+                "clustered-1t",
+                vec!["--order", "clustered", "--threads", "1"],
+            ),
+            (
+                "clustered-eps3",
+                vec![
+                    "--order",
+                    "clustered",
+                    "--cluster-angle",
+                    "3",
+                    "--cluster-cells",
+                    "8",
+                ],
+            ),
+        ] {
+            let mut e = extra.clone();
+            e.extend(["--backend", backend]);
+            let got = render(&dir, &format!("{backend}-{tag}"), &e);
+            assert!(
+                got.0 == base.0,
+                "{backend} {tag}: PNG differs from generation order"
+            );
+            assert!(
+                got.1 == base.1,
+                "{backend} {tag}: EXR differs from generation order"
+            );
+        }
+    }
+    // No temp files left behind.
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(
+            name.ends_with(".png") || name.ends_with(".exr"),
+            "left over: {name}"
+        );
+    }
+}
+
+#[test]
+fn exr_holds_every_layer_and_layers_sum_to_beauty() {
+    let dir = tmpdir("cli_exr");
+    render(&dir, "a", &[]);
+    let img = clustray::image_io::read_exr(&dir.join("a.exr")).unwrap();
+    for c in [
+        "R",
+        "G",
+        "B",
+        "direct.R",
+        "specular.G",
+        "indirect.B",
+        "caustics.R",
+        "albedo.G",
+        "normal.X",
+        "depth.Z",
+    ] {
+        assert!(img.channel(c).is_some(), "missing channel {c}");
+    }
+    for ch in ["R", "G", "B"] {
+        let beauty = img.channel(ch).unwrap();
+        let parts: Vec<&[f32]> = ["direct", "specular", "indirect", "caustics"]
+            .iter()
+            .map(|l| img.channel(&format!("{l}.{ch}")).unwrap())
+            .collect();
+        for i in 0..beauty.len() {
+            let sum: f32 = parts.iter().map(|p| p[i]).sum();
+            assert!(
+                (sum - beauty[i]).abs() <= 1e-4 * beauty[i].abs().max(1.0),
+                "{ch} pixel {i}"
+            );
+        }
+    }
+    if Command::new("exrheader").arg("--help").output().is_ok() {
+        let out = Command::new("exrheader")
+            .arg(dir.join("a.exr"))
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            text.contains("caustics.R") && text.contains("zip"),
+            "{text}"
+        );
+    }
+}
+
+#[test]
+fn bad_parameters_exit_2_with_one_line_before_work() {
+    let dir = tmpdir("cli_bad");
+    let out_png = dir.join("x.png").display().to_string();
+    let s = scene();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--spp", "0"], "--spp"),
+        (vec!["--width", "0"], "image size"),
+        (vec!["--height", "100000"], "image size"),
+        (vec!["--max-depth", "100000"], "--max-depth"),
+        (vec!["--cluster-angle", "0"], "--cluster-angle"),
+        (vec!["--cluster-angle", "360"], "--cluster-angle"),
+        (vec!["--cluster-cells", "100000"], "--cluster-cells"),
+        (vec!["--backend", "optix"], "--backend"),
+        (vec!["--embree-mode", "fast"], "--embree-mode"),
+        (vec!["--order", "sideways"], "sideways"),
+        (vec!["--threads", "0"], "--threads"),
+        (vec!["--spp", "-3"], "-3"),
+    ];
+    for (extra, needle) in cases {
+        let mut args = vec!["render", &s, "--out", &out_png];
+        args.extend(extra.iter());
+        let out = clustray(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(
+            err.contains(needle),
+            "{extra:?}: message {err:?} lacks {needle}"
+        );
+    }
+    // Unwritable / missing output directory.
+    for bad in ["/nonexistent-dir/x.png", "/proc/x.png"] {
+        let out = clustray(&["render", &s, "--out", bad]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains(bad), "{bad}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    assert!(
+        std::fs::read_dir(&dir).unwrap().next().is_none(),
+        "nothing may be written"
+    );
+}
+
+#[test]
+fn missing_scene_is_named() {
+    let dir = tmpdir("cli_missing");
+    let out = clustray(&[
+        "render",
+        "/no/such/scene.obj",
+        "--out",
+        &dir.join("x.png").display().to_string(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(err.contains("/no/such/scene.obj"), "{err}");
+}
