@@ -1,23 +1,54 @@
 //! Wavefront OBJ + MTL loading with tobj, merged into one [`Mesh`].
 //!
-//! Errors name the file, and the line where it can be found: tobj reports only the kind of
-//! error, so on failure the file is re-read to find the first line of that kind that does not
-//! parse.
+//! The text is checked line by line first (`obj_check.rs`), so errors name
+//! `file:line` and the offending token, and tobj only ever sees well-formed input.
+//!
+//! Policy (strict by default, [`LoadOptions::lenient`] to forgive):
+//! - **errors** (strict) / **skipped with a warning** (lenient): bad numbers (`1.0e`,
+//!   `3.1+e2`), non-finite (`nan`, `inf`) or enormous (|x| > 1e18) coordinates, vertex
+//!   weight 0, zero or out-of-range face indices, malformed face vertices, binary garbage.
+//!   Lenient mode replaces a bad vertex by a placeholder and drops the faces using it, so the
+//!   numbering of the rest of the file is unchanged;
+//! - **errors always**: UTF-16/UTF-32 text, no triangles at all (empty file, only lines or
+//!   points, all faces degenerate), a scene too large for the memory available;
+//! - **warnings always**: missing or unreadable MTL (default grey), unknown `usemtl` names,
+//!   MTL lines with typos (only that line is dropped), unsupported OBJ/MTL statements (once
+//!   per statement kind), non-UTF-8 bytes (read as Latin-1), lines and points (ignored),
+//!   faces with fewer than three vertices, degenerate (zero-area) triangles (dropped),
+//!   negative emission (clamped), no light in the scene.
+//!
+//! Polygons with more than three vertices are triangulated correctly, concave ones by ear
+//! clipping. Negative (relative) indices are supported.
+
+// Declared here rather than in `scene/mod.rs`: the line checks are a private part of loading.
+#[path = "obj_check.rs"]
+mod obj_check;
 
 use super::{CameraDesc, Material, Mesh, Scene, Sidecar, SidecarError};
 use glam::Vec3;
-use std::collections::BTreeSet;
-use std::io::BufReader;
+use obj_check::ObjCheck;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+/// Memory budget per triangle used to refuse scenes too large for the machine: mesh, tobj's
+/// intermediate buffers, BVH and per-triangle tables together.
+pub const BYTES_PER_TRIANGLE: u64 = 200;
 
 /// Options for [`load_obj`].
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
     /// Do not read the `.toml` sidecar next to the OBJ.
     pub ignore_sidecar: bool,
+    /// Skip bad lines and faces (with a warning per kind of problem) instead of failing; see
+    /// the module docs for what counts as bad.
+    pub lenient: bool,
+    /// Refuse scenes with more triangles than this. `None`: derived from the memory available
+    /// (`MemAvailable` in `/proc/meminfo` / [`BYTES_PER_TRIANGLE`]).
+    pub max_triangles: Option<u64>,
 }
 
-/// Why a scene could not be loaded.
+/// Why a scene could not be loaded. Every message begins with the file's path, followed by
+/// `:LINE` when a line is known.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The OBJ cannot be opened or read.
@@ -38,74 +69,186 @@ pub enum SceneError {
         /// What is wrong.
         message: String,
     },
+    /// The file is not UTF-8 (or Latin-1) text: UTF-16, UTF-32.
+    #[error("{path}: {message}")]
+    Encoding {
+        /// The file.
+        path: PathBuf,
+        /// What was found and what to do.
+        message: String,
+    },
     /// The OBJ holds no triangle.
-    #[error("{path}: no triangles (the file has no usable faces)")]
+    #[error("{path}: no triangles ({reason})")]
     Empty {
         /// The file.
         path: PathBuf,
+        /// Why: no faces at all, only lines/points, all faces degenerate...
+        reason: String,
+    },
+    /// The scene would not fit in memory.
+    #[error("{path}{}: scene too large: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The line where the limit was passed, when known.
+        line: Option<usize>,
+        /// Sizes and limit.
+        message: String,
     },
     /// The sidecar is malformed.
     #[error(transparent)]
     Sidecar(#[from] SidecarError),
 }
 
-/// Loads an OBJ (and its MTL and optional sidecar) into a [`Scene`].
+impl SceneError {
+    /// The 1-based line the error points at, if any.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            SceneError::Parse { line, .. } | SceneError::TooLarge { line, .. } => *line,
+            SceneError::Sidecar(SidecarError::Parse { line, .. }) => *line,
+            _ => None,
+        }
+    }
+}
+
+/// `MemAvailable` from `/proc/meminfo`, in bytes.
+fn mem_available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kb.checked_mul(1024)
+}
+
+/// The triangle limit for `opts` (never above `u32::MAX`: indices are 32-bit).
+pub fn triangle_limit(opts: &LoadOptions) -> u64 {
+    opts.max_triangles
+        .or_else(|| mem_available().map(|m| m / BYTES_PER_TRIANGLE))
+        .unwrap_or(u64::MAX)
+        .min(u64::from(u32::MAX))
+}
+
+/// The files one `mtllib` line names: the whole argument if such a file exists (names may
+/// contain spaces), else its whitespace-separated parts.
+fn mtllib_files(dir: &Path, arg: &str) -> Vec<PathBuf> {
+    let whole = dir.join(arg);
+    if whole.is_file() || !arg.contains(char::is_whitespace) {
+        vec![whole]
+    } else {
+        arg.split_whitespace().map(|a| dir.join(a)).collect()
+    }
+}
+
+/// Reads and cleans the material libraries; returns cleaned MTL text per `mtllib` argument.
+fn load_mtllibs(
+    obj: &Path,
+    check: &ObjCheck,
+    warnings: &mut Vec<String>,
+) -> HashMap<String, String> {
+    let dir = obj.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut texts: HashMap<String, String> = HashMap::new();
+    for (arg, line) in &check.mtllibs {
+        if texts.contains_key(arg) {
+            continue;
+        }
+        let mut text = String::new();
+        for file in mtllib_files(&dir, arg) {
+            match std::fs::read(&file) {
+                Err(e) => warnings.push(format!(
+                    "{}: cannot read material library ({e}; mtllib at {}:{line}); its materials are default grey",
+                    file.display(),
+                    obj.display()
+                )),
+                Ok(bytes) => match obj_check::clean_mtl(&file, &bytes) {
+                    Err(msg) => warnings.push(format!(
+                        "{msg}; material library ignored, its materials are default grey"
+                    )),
+                    Ok(c) => {
+                        warnings.extend(c.warnings);
+                        text.push_str(&c.text);
+                        text.push('\n');
+                    }
+                },
+            }
+        }
+        texts.insert(arg.clone(), text);
+    }
+    texts
+}
+
+/// Loads an OBJ (and its MTL and optional sidecar) into a [`Scene`]; see the module docs for
+/// what is an error and what a warning. Warnings go to [`Scene::warnings`].
 pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
-    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
+    let io = |source| SceneError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mtl_warnings: std::cell::RefCell<Vec<String>> = Default::default();
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if meta.is_dir() {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "is a directory",
+        )));
+    }
+    // The text, its cleaned copy and tobj's buffers must fit.
+    if let Some(avail) = mem_available() {
+        if meta.len().saturating_mul(4) > avail {
+            return Err(SceneError::TooLarge {
+                path: path.to_path_buf(),
+                line: None,
+                message: format!(
+                    "the file has {} MB, loading it needs about {} MB and only {} MB are available",
+                    meta.len() >> 20,
+                    meta.len().saturating_mul(4) >> 20,
+                    avail >> 20
+                ),
+            });
+        }
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
+    let limit = triangle_limit(opts);
+    let check = obj_check::check_obj(path, &bytes, opts.lenient, limit)?;
+    drop(bytes);
+    let mut warnings = check.warnings.clone();
+    let mtl_texts = load_mtllibs(path, &check, &mut warnings);
+
     let tobj_opts = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
     };
-    let mtl_loader = |mtl: &Path| {
-        let mtl_path = dir.join(mtl);
-        match std::fs::File::open(&mtl_path) {
-            Ok(f) => {
-                let res = tobj::load_mtl_buf(&mut BufReader::new(f));
-                if let Err(e) = &res {
-                    mtl_warnings.borrow_mut().push(format!(
-                        "{}: {e}; faces using its materials are default grey",
-                        mtl_path.display()
-                    ));
-                }
-                res
-            }
-            Err(e) => {
-                mtl_warnings.borrow_mut().push(format!(
-                    "{}: cannot read material library ({e}); using default grey",
-                    mtl_path.display()
-                ));
-                Err(tobj::LoadError::OpenFileFailed)
-            }
-        }
+    let mtl_loader = |mtl: &Path| match mtl_texts.get(mtl.to_string_lossy().as_ref()) {
+        Some(text) => tobj::load_mtl_buf(&mut text.as_bytes()),
+        None => Err(tobj::LoadError::OpenFileFailed),
     };
     let (models, materials) =
-        tobj::load_obj_buf(&mut &bytes[..], &tobj_opts, mtl_loader).map_err(|e| {
+        tobj::load_obj_buf(&mut check.cleaned.as_bytes(), &tobj_opts, mtl_loader).map_err(|e| {
             SceneError::Parse {
                 path: path.to_path_buf(),
-                line: locate_error(&bytes, e),
-                message: e.to_string(),
+                line: None,
+                message: format!("{e} (tobj; not caught by the line checks, please report)"),
             }
         })?;
     let tmats = materials.unwrap_or_default();
-    let mut warnings = mtl_warnings.into_inner();
 
-    let mut mats: Vec<Material> = tmats
-        .iter()
-        .map(|m| convert_material(m, &mut warnings))
-        .collect();
+    let mut mats: Vec<Material> = tmats.iter().map(convert_material).collect();
     let default_id = mats.len() as u32;
     mats.push(Material::default_grey());
+    for (name, line) in &check.usemtl {
+        if name != "(none)" && !tmats.iter().any(|m| &m.name == name) {
+            warnings.push(format!(
+                "{}:{line}: usemtl '{name}': no such material in the material libraries; its faces are default grey",
+                path.display()
+            ));
+        }
+    }
 
     let mut mesh = Mesh::default();
     let any_normals = models.iter().any(|m| !m.mesh.normals.is_empty());
     let mut normals: Vec<[f32; 3]> = Vec::new();
+    let mut degenerate = 0usize;
+    let mut degenerate_emissive = 0usize;
+    let mut huge_area = 0usize;
     for model in &models {
         let m = &model.mesh;
         let base = mesh.positions.len() as u32;
@@ -125,6 +268,9 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             Some(id) if id < tmats.len() => id as u32,
             _ => default_id,
         };
+        let emissive = mats
+            .get(mat as usize)
+            .is_some_and(|m| m.emission.max_element() > 0.0);
         for tri in m.indices.chunks_exact(3) {
             if tri.iter().any(|&i| i as usize >= nverts) {
                 return Err(SceneError::Parse {
@@ -133,6 +279,18 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
                     message: format!("face index out of range in object '{}'", model.name),
                 });
             }
+            let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| {
+                let k = 3 * i as usize;
+                Vec3::new(m.positions[k], m.positions[k + 1], m.positions[k + 2])
+            });
+            // The same formula as `Mesh::triangle_area`.
+            let area = 0.5 * (b - a).cross(c - a).length();
+            if area == 0.0 || area.is_nan() {
+                degenerate += 1;
+                degenerate_emissive += usize::from(emissive);
+                continue;
+            }
+            huge_area += usize::from(area.is_infinite());
             mesh.indices
                 .push([tri[0] + base, tri[1] + base, tri[2] + base]);
             mesh.material_ids.push(mat);
@@ -141,6 +299,21 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     if any_normals {
         mesh.normals = Some(normals);
     }
+    // Degenerate triangles were reported with their lines by the line checks; add what only
+    // the materials tell.
+    if degenerate_emissive > 0 {
+        warnings.push(format!(
+            "{}: {degenerate_emissive} emissive triangle{} of zero area dropped (zero-area emitters emit nothing)",
+            path.display(),
+            if degenerate_emissive == 1 { "" } else { "s" },
+        ));
+    }
+    if huge_area > 0 {
+        warnings.push(format!(
+            "{}: {huge_area} triangle(s) too large for their area to be represented in f32; light sampling on them fails",
+            path.display()
+        ));
+    }
     if let Some(i) = mesh
         .positions
         .iter()
@@ -148,16 +321,33 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     {
         return Err(SceneError::Parse {
             path: path.to_path_buf(),
-            line: nth_line_starting(&bytes, "v ", i),
+            line: None,
             message: format!("vertex {} has a non-finite coordinate", i + 1),
         });
     }
     if mesh.indices.is_empty() {
+        let reason = if degenerate > 0 {
+            format!("all {degenerate} triangles are degenerate (zero area)")
+        } else if check.lines_points > 0 {
+            format!("only lines and points ({}), no faces", check.lines_points)
+        } else if check.faces_skipped > 0 || check.first_problem.is_some() {
+            let first = match &check.first_problem {
+                Some((line, msg)) => format!("; first problem: line {line}: {msg}"),
+                None => String::new(),
+            };
+            format!(
+                "every face was skipped as bad ({} face{}){first}",
+                check.faces_skipped,
+                if check.faces_skipped == 1 { "" } else { "s" }
+            )
+        } else {
+            "the file has no faces".to_string()
+        };
         return Err(SceneError::Empty {
             path: path.to_path_buf(),
+            reason,
         });
     }
-
     let bounds = mesh.bounds();
     let mut camera = CameraDesc::framing(&bounds);
     let mut environment = Vec3::ZERO;
@@ -182,13 +372,20 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             }
         }
     }
-    Ok(Scene {
+    let mut scene = Scene {
         mesh,
         materials: mats,
         camera,
         environment,
         warnings,
-    })
+    };
+    if scene.environment.max_element() <= 0.0 && scene.emissive_triangles().is_empty() {
+        scene.warnings.push(format!(
+            "{}: no light: no emissive triangle (Ke > 0, non-zero area) and a black environment; the image will be black",
+            path.display()
+        ));
+    }
+    Ok(scene)
 }
 
 fn parse_vec3(s: &str) -> Option<Vec3> {
@@ -204,46 +401,12 @@ fn parse_vec3(s: &str) -> Option<Vec3> {
     }
 }
 
-fn convert_material(m: &tobj::Material, warnings: &mut Vec<String>) -> Material {
+/// Maps a tobj material (already cleaned by [`obj_check::clean_mtl`], which warned about
+/// unsupported statements and bad values) to a [`Material`].
+fn convert_material(m: &tobj::Material) -> Material {
     let v3 = |a: Option<[f32; 3]>| a.map(Vec3::from);
-    let mut unsupported: BTreeSet<&str> = BTreeSet::new();
-    if m.diffuse_texture.is_some() {
-        unsupported.insert("map_Kd");
-    }
-    if m.ambient_texture.is_some() {
-        unsupported.insert("map_Ka");
-    }
-    if m.specular_texture.is_some() {
-        unsupported.insert("map_Ks");
-    }
-    if m.normal_texture.is_some() {
-        unsupported.insert("norm/bump");
-    }
-    if m.shininess_texture.is_some() {
-        unsupported.insert("map_Ns");
-    }
-    if m.dissolve_texture.is_some() {
-        unsupported.insert("map_d");
-    }
-    let mut tf = None;
-    let mut ke = v3(m.emissive);
-    for (k, v) in &m.unknown_param {
-        match k.as_str() {
-            "Tf" => tf = parse_vec3(v),
-            "Ke" if ke.is_none() => ke = parse_vec3(v),
-            "Tr" => {}
-            _ => {
-                unsupported.insert(k.as_str());
-            }
-        }
-    }
-    if !unsupported.is_empty() {
-        warnings.push(format!(
-            "material '{}': unsupported MTL statements ignored: {}",
-            m.name,
-            unsupported.into_iter().collect::<Vec<_>>().join(", ")
-        ));
-    }
+    let tf = m.unknown_param.get("Tf").and_then(|v| parse_vec3(v));
+    let ke = v3(m.emissive);
     let dissolve = m
         .dissolve
         .or_else(|| {
@@ -264,54 +427,4 @@ fn convert_material(m: &tobj::Material, warnings: &mut Vec<String>) -> Material 
         m.illumination_model,
         tf,
     )
-}
-
-/// 1-based line number of the `n`-th (0-based) line that starts with `prefix`.
-fn nth_line_starting(bytes: &[u8], prefix: &str, n: usize) -> Option<usize> {
-    String::from_utf8_lossy(bytes)
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| l.trim_start().starts_with(prefix))
-        .nth(n)
-        .map(|(i, _)| i + 1)
-}
-
-/// Finds the first line that explains a tobj error, by re-checking lines of the failing kind.
-fn locate_error(bytes: &[u8], err: tobj::LoadError) -> Option<usize> {
-    use tobj::LoadError as E;
-    let text = String::from_utf8_lossy(bytes);
-    let nums_ok = |rest: &str, min: usize, max: usize| {
-        let parts: Vec<&str> = rest.split_whitespace().collect();
-        parts.len() >= min && parts.len() <= max && parts.iter().all(|p| p.parse::<f32>().is_ok())
-    };
-    let mut nverts = 0i64;
-    for (i, line) in text.lines().enumerate() {
-        let l = line.trim();
-        let (head, rest) = l.split_once(char::is_whitespace).unwrap_or((l, ""));
-        let bad = match (err, head) {
-            (E::PositionParseError, "v") => !nums_ok(rest, 3, 7),
-            (E::NormalParseError, "vn") => !nums_ok(rest, 3, 3),
-            (E::TexcoordParseError, "vt") => !nums_ok(rest, 1, 3),
-            (E::FaceParseError | E::InvalidPolygon | E::FaceVertexOutOfBounds, "f") => {
-                let idx: Vec<Option<i64>> = rest
-                    .split_whitespace()
-                    .map(|c| c.split('/').next().and_then(|s| s.parse::<i64>().ok()))
-                    .collect();
-                idx.len() < 3
-                    || idx.iter().any(|v| match v {
-                        None | Some(0) => true,
-                        Some(k) if *k > 0 => *k > nverts,
-                        Some(k) => -*k > nverts,
-                    })
-            }
-            _ => false,
-        };
-        if head == "v" {
-            nverts += 1;
-        }
-        if bad {
-            return Some(i + 1);
-        }
-    }
-    None
 }

@@ -55,12 +55,14 @@ pub enum SidecarError {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// Malformed TOML or unknown key.
-    #[error("{path}: {message}")]
+    /// Malformed TOML, unknown key or invalid value.
+    #[error("{path}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
     Parse {
         /// The sidecar path.
         path: PathBuf,
-        /// Parser message (with line and column).
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// What is wrong (the TOML parser's message, with the column).
         message: String,
     },
 }
@@ -73,24 +75,41 @@ impl Sidecar {
 
     /// Parses sidecar text; `path` is only used in messages.
     pub fn parse(text: &str, path: &Path) -> Result<Sidecar, SidecarError> {
-        let sc: Sidecar = toml::from_str(text).map_err(|e| SidecarError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().replace('\n', " "),
+        let sc: Sidecar = toml::from_str(text).map_err(|e| {
+            let (line, col) = match e.span() {
+                Some(span) => {
+                    let before = &text.as_bytes()[..span.start.min(text.len())];
+                    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+                    let col = before.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+                    (Some(line), Some(col))
+                }
+                None => (None, None),
+            };
+            SidecarError::Parse {
+                path: path.to_path_buf(),
+                line,
+                message: match col {
+                    Some(c) => format!("column {c}: {}", e.message().trim_end().replace('\n', " ")),
+                    None => e.to_string().trim_end().replace('\n', " "),
+                },
+            }
         })?;
-        let bad = |what: &str| SidecarError::Parse {
+        let bad = |key: &str, what: &str| SidecarError::Parse {
             path: path.to_path_buf(),
-            message: format!("{what} must be finite and positive"),
+            line: key_line(text, key),
+            message: what.to_string(),
         };
         if let Some(c) = &sc.camera {
-            for v in [c.position, c.target, c.up].into_iter().flatten() {
-                if v.iter().any(|x| !x.is_finite()) {
-                    return Err(bad("camera vectors"));
+            for (key, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
+                if v.is_some_and(|v| v.iter().any(|x| !x.is_finite())) {
+                    return Err(bad(key, &format!("camera.{key} must be finite")));
                 }
             }
             if let Some(f) = c.fov {
                 if !(f > 0.0 && f < 180.0) {
                     return Err(SidecarError::Parse {
                         path: path.to_path_buf(),
+                        line: key_line(text, "fov"),
                         message: format!("camera.fov = {f} must lie in (0, 180) degrees"),
                     });
                 }
@@ -98,11 +117,16 @@ impl Sidecar {
         }
         if let Some(e) = sc.environment {
             if e.iter().any(|x| !x.is_finite() || *x < 0.0) {
-                return Err(bad("environment"));
+                return Err(bad(
+                    "environment",
+                    "environment must be finite and non-negative",
+                ));
             }
         }
-        if sc.width == Some(0) || sc.height == Some(0) {
-            return Err(bad("width and height"));
+        for (key, v) in [("width", sc.width), ("height", sc.height)] {
+            if v == Some(0) {
+                return Err(bad(key, &format!("{key} must be positive")));
+            }
         }
         Ok(sc)
     }
@@ -118,4 +142,16 @@ impl Sidecar {
             }),
         }
     }
+}
+
+/// The 1-based line of the first `key = ...` assignment in `text` (for messages about values
+/// that parse but are invalid).
+fn key_line(text: &str, key: &str) -> Option<usize> {
+    text.lines()
+        .position(|l| {
+            l.trim_start()
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        })
+        .map(|i| i + 1)
 }
