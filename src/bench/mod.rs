@@ -18,5 +18,8 @@ pub mod workload;
 
 pub use engines::{BackendKind, Engine, Engines};
 pub use report::{BenchReport, ComboResult, StreamInfo, SweepPoint, SweepResult};
-pub use run::{all_combos, order_stream, run, BenchConfig, Combo, SweepParam};
+pub use run::{
+    all_combos, order_stream, order_stream_into, run, trace_timed, BenchConfig, Combo,
+    OrderedStream, Records, SweepParam, WorkBuffers,
+};
 pub use workload::{RayKind, Stream, Workload, WorkloadParams};

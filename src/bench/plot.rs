@@ -290,9 +290,8 @@ pub fn plot_ladder(reports: &[BenchReport], dir: &Path) -> Result<PathBuf, Strin
         }
     }
     // Keep the chart readable: the rows that matter for the question asked.
-    series.retain(|s| {
-        s.label.contains("(clustered)") || s.label.starts_with("bvh single (random)")
-    });
+    series
+        .retain(|s| s.label.contains("(clustered)") || s.label.starts_with("bvh single (random)"));
     let p = dir.join("ladder.png");
     line_chart(
         &p,

@@ -84,7 +84,11 @@ impl ComboResult {
             mrays_per_s_incl_order: m(trace_s + order_s),
             ratio_vs_embree_random: 0.0,
             ratio_trace_only: 0.0,
-            order_share: if trace_s > 0.0 { order_s / trace_s } else { 0.0 },
+            order_share: if trace_s > 0.0 {
+                order_s / trace_s
+            } else {
+                0.0
+            },
             clusters,
             nodes_per_ray: stats.as_ref().map(|s| per_ray(s.nodes_visited, s)),
             node_fetches_per_ray: stats.as_ref().map(|s| per_ray(s.node_fetches, s)),

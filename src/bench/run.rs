@@ -98,10 +98,49 @@ pub struct OrderedStream {
     pub clusters: Vec<Cluster>,
 }
 
-/// Orders one stream exactly as the renderer does (`order_stream` / `trace_shadows` in
-/// [`crate::render::wavefront`]): keys + radix sort ([`Ordering::compute`]), the records built
-/// in slot order, and the inverse permutation the shading stage needs. This is the cost the
-/// benchmark reports as "ordering".
+/// Orders one stream exactly as the renderer does (`order_stream` in
+/// [`crate::render::wavefront`]): keys + radix sort ([`Ordering::compute`]) and the records
+/// built in slot order into a reused buffer (`out`'s allocation is kept between calls, as the
+/// renderer keeps its stream buffers between depths). This is the cost the benchmark reports
+/// as "ordering".
+pub fn order_stream_into(
+    stream: &Stream,
+    order: Order,
+    params: &ClusterParams,
+    bounds: &Aabb,
+    salt: u64,
+    out: &mut OrderedStream,
+) {
+    let rays = &stream.rays;
+    let ordering = Ordering::compute(order, params, bounds, rays.len(), salt, |i| {
+        (rays[i].org(), rays[i].dir())
+    });
+    let src = |slot: usize| rays[ordering.source(slot)];
+    match (stream.kind, &mut out.records) {
+        (RayKind::Closest, Records::Closest(v)) => {
+            v.clear();
+            v.par_extend((0..rays.len()).into_par_iter().map(|i| RayHit::new(src(i))));
+        }
+        (RayKind::Shadow, Records::Shadow(v)) => {
+            v.clear();
+            v.par_extend((0..rays.len()).into_par_iter().map(src));
+        }
+        (RayKind::Closest, r) => {
+            *r = Records::Closest(
+                (0..rays.len())
+                    .into_par_iter()
+                    .map(|i| RayHit::new(src(i)))
+                    .collect(),
+            )
+        }
+        (RayKind::Shadow, r) => {
+            *r = Records::Shadow((0..rays.len()).into_par_iter().map(src).collect())
+        }
+    }
+    out.clusters = ordering.clusters;
+}
+
+/// [`order_stream_into`] into a fresh buffer.
 pub fn order_stream(
     stream: &Stream,
     order: Order,
@@ -109,53 +148,51 @@ pub fn order_stream(
     bounds: &Aabb,
     salt: u64,
 ) -> OrderedStream {
-    let rays = &stream.rays;
-    let ordering = Ordering::compute(order, params, bounds, rays.len(), salt, |i| {
-        (rays[i].org(), rays[i].dir())
-    });
-    let records = match stream.kind {
-        RayKind::Closest => Records::Closest(
-            (0..rays.len())
-                .into_par_iter()
-                .map(|slot| RayHit::new(rays[ordering.source(slot)]))
-                .collect(),
-        ),
-        RayKind::Shadow => Records::Shadow(
-            (0..rays.len())
-                .into_par_iter()
-                .map(|slot| rays[ordering.source(slot)])
-                .collect(),
-        ),
-    };
-    let inverse = ordering.inverse();
-    std::hint::black_box(&inverse);
-    OrderedStream {
-        records,
-        clusters: ordering.clusters,
+    let mut out = OrderedStream::empty(stream.kind);
+    order_stream_into(stream, order, params, bounds, salt, &mut out);
+    out
+}
+
+impl OrderedStream {
+    /// No records yet.
+    pub fn empty(kind: RayKind) -> OrderedStream {
+        OrderedStream {
+            records: match kind {
+                RayKind::Closest => Records::Closest(Vec::new()),
+                RayKind::Shadow => Records::Shadow(Vec::new()),
+            },
+            clusters: Vec::new(),
+        }
     }
 }
 
-/// Orders every stream of the workload; returns them with the seconds it took.
+/// Orders every stream of the workload into `out` (buffers reused); returns the seconds.
 fn order_all(
     w: &Workload,
     order: Order,
     params: &ClusterParams,
     bounds: &Aabb,
     salt: u64,
-) -> (Vec<OrderedStream>, f64) {
+    out: &mut Vec<OrderedStream>,
+) -> f64 {
+    if out.len() != w.streams.len() {
+        *out = w
+            .streams
+            .iter()
+            .map(|s| OrderedStream::empty(s.kind))
+            .collect();
+    }
     let t = Instant::now();
-    let v: Vec<OrderedStream> = w
-        .streams
-        .iter()
-        .enumerate()
-        .map(|(i, s)| order_stream(s, order, params, bounds, salt ^ (i as u64) << 40))
-        .collect();
-    (v, t.elapsed().as_secs_f64())
+    for (i, (s, o)) in w.streams.iter().zip(out.iter_mut()).enumerate() {
+        order_stream_into(s, order, params, bounds, salt ^ (i as u64) << 40, o);
+    }
+    t.elapsed().as_secs_f64()
 }
 
 /// Traces one ordered stream with `engine`, clusters in parallel (as `trace_closest` does).
-/// `work` is the scratch copy the trace writes into; the copy is not timed. Returns seconds.
-fn trace_timed(
+/// `work` is the scratch copy the trace writes into; the copy is not timed. Returns the
+/// seconds of the trace alone.
+pub fn trace_timed(
     engines: &Engines,
     engine: Engine,
     s: &OrderedStream,
@@ -184,8 +221,8 @@ fn trace_timed(
 }
 
 /// Scratch copies of the records (fresh per rep: `tfar`/hit reset by copying).
-#[derive(Default)]
-struct WorkBuffers {
+#[derive(Default, Debug)]
+pub struct WorkBuffers {
     closest: Vec<RayHit>,
     shadow: Vec<Ray>,
 }
@@ -286,22 +323,26 @@ pub fn run(
     for &threads in &cfg.threads {
         let pool = pool(threads)?;
         let results = pool.install(|| -> Vec<ComboResult> {
-            let mut ordered: Vec<Option<Vec<OrderedStream>>> = vec![None; orders.len()];
+            let mut ordered: Vec<Vec<OrderedStream>> = vec![Vec::new(); orders.len()];
             let mut order_t: Vec<Vec<f64>> = vec![Vec::new(); orders.len()];
             let mut trace_t: Vec<Vec<f64>> = vec![Vec::new(); combos.len()];
             let mut work = WorkBuffers::default();
             for _rep in 0..reps {
                 for (oi, &order) in orders.iter().enumerate() {
-                    let (v, s) = order_all(workload, order, &cfg.cluster, bounds, cfg.seed);
+                    let s = order_all(
+                        workload,
+                        order,
+                        &cfg.cluster,
+                        bounds,
+                        cfg.seed,
+                        &mut ordered[oi],
+                    );
                     order_t[oi].push(s);
-                    if ordered[oi].is_none() {
-                        ordered[oi] = Some(v);
-                    }
                 }
                 for (ci, c) in combos.iter().enumerate() {
                     let Some(engine) = c.engine else { continue };
                     let oi = orders.iter().position(|o| *o == c.order).unwrap_or(0);
-                    let streams = ordered[oi].as_deref().unwrap_or(&[]);
+                    let streams = &ordered[oi];
                     let s: f64 = streams
                         .iter()
                         .map(|s| trace_timed(engines, engine, s, &mut work))
@@ -315,7 +356,7 @@ pub fn run(
                 .filter_map(|(ci, c)| {
                     let engine = c.engine?;
                     let oi = orders.iter().position(|o| *o == c.order).unwrap_or(0);
-                    let streams = ordered[oi].as_deref().unwrap_or(&[]);
+                    let streams = &ordered[oi];
                     let (tmed, tmin, tmax) = median_min_max(&trace_t[ci]);
                     let (omed, _, _) = median_min_max(&order_t[oi]);
                     let stats = if cfg.count {
@@ -413,18 +454,22 @@ fn sweep(
         })
         .collect();
     let reps = cfg.reps.max(1);
-    let mut ordered: Vec<Option<Vec<OrderedStream>>> = vec![None; params.len()];
+    let mut ordered: Vec<Vec<OrderedStream>> = vec![Vec::new(); params.len()];
     let mut order_t = vec![Vec::new(); params.len()];
     let mut trace_t = vec![vec![Vec::new(); eng.len()]; params.len()];
     let mut work = WorkBuffers::default();
     for _rep in 0..reps {
         for (pi, p) in params.iter().enumerate() {
-            let (v, s) = order_all(workload, Order::Clustered, p, bounds, cfg.seed);
+            let s = order_all(
+                workload,
+                Order::Clustered,
+                p,
+                bounds,
+                cfg.seed,
+                &mut ordered[pi],
+            );
             order_t[pi].push(s);
-            if ordered[pi].is_none() {
-                ordered[pi] = Some(v);
-            }
-            let streams = ordered[pi].as_deref().unwrap_or(&[]);
+            let streams = &ordered[pi];
             for (ei, &e) in eng.iter().enumerate() {
                 let s: f64 = streams
                     .iter()
@@ -438,7 +483,7 @@ fn sweep(
         .iter()
         .enumerate()
         .map(|(pi, p)| {
-            let streams = ordered[pi].as_deref().unwrap_or(&[]);
+            let streams = &ordered[pi];
             let clusters: usize = streams.iter().map(|s| s.clusters.len()).sum();
             let (omed, _, _) = median_min_max(&order_t[pi]);
             let results = eng
@@ -466,7 +511,14 @@ fn sweep(
                 param: param.as_str().to_string(),
                 value: values[pi],
                 angle_deg: p.angle_deg as f64,
-                cells: p.origin_cells_for(workload.total_rays() / workload.streams.len().max(1)),
+                cells: p.origin_cells_for(
+                    workload
+                        .streams
+                        .iter()
+                        .map(|s| s.rays.len())
+                        .max()
+                        .unwrap_or(0),
+                ),
                 clusters,
                 mean_cluster: total / clusters.max(1) as f64,
                 order_ns_per_ray: omed / total * 1e9,

@@ -100,7 +100,8 @@ impl Workload {
             .map(|pixel| {
                 let rng = PathRng::new(seed, pixel as u32, 0);
                 let (x, y) = ((pixel % width) as u32, (pixel / width) as u32);
-                let dir = camera.direction(x, y, rng.get(0, dim::PIXEL_X), rng.get(0, dim::PIXEL_Y));
+                let dir =
+                    camera.direction(x, y, rng.get(0, dim::PIXEL_X), rng.get(0, dim::PIXEL_Y));
                 RayHit::new(Ray::new(
                     camera.origin(),
                     dir,

@@ -4,8 +4,8 @@
 use super::CliError;
 use clap::Args;
 use clustray::bench::{
-    all_combos, plot, run, BackendKind, BenchConfig, BenchReport, Combo, Engines,
-    SweepParam, Workload, WorkloadParams,
+    all_combos, plot, run, BackendKind, BenchConfig, BenchReport, Combo, Engines, SweepParam,
+    Workload, WorkloadParams,
 };
 use clustray::cluster::{ClusterParams, Order};
 use clustray::embree::Device;
@@ -128,9 +128,8 @@ fn parse_only(only: &[String], backends: &[BackendKind]) -> Result<Option<Vec<Co
 pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
     let mut backends = Vec::new();
     for b in &a.backend {
-        let k = BackendKind::parse(b).ok_or_else(|| {
-            CliError::usage(format!("--backend {b}: expected embree or bvh"))
-        })?;
+        let k = BackendKind::parse(b)
+            .ok_or_else(|| CliError::usage(format!("--backend {b}: expected embree or bvh")))?;
         if !backends.contains(&k) {
             backends.push(k);
         }
@@ -163,7 +162,9 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
         a.threads.clone()
     };
     if threads.iter().any(|&t| t == 0 || t > 4096) {
-        return Err(CliError::usage("--threads values must be between 1 and 4096"));
+        return Err(CliError::usage(
+            "--threads values must be between 1 and 4096",
+        ));
     }
     if a.rays == 0 || a.reps == 0 || a.reps > 1000 {
         return Err(CliError::usage(
@@ -171,7 +172,10 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
         ));
     }
     if !(a.scale.is_finite() && a.scale > 0.0) {
-        return Err(CliError::usage(format!("--scale {} must be positive", a.scale)));
+        return Err(CliError::usage(format!(
+            "--scale {} must be positive",
+            a.scale
+        )));
     }
     let cluster = ClusterParams {
         angle_deg: a.cluster_angle,
@@ -202,7 +206,9 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
     }
     let Some(scene_path) = a.scene.clone() else {
         if ladder.is_empty() {
-            return Err(CliError::usage("a SCENE is required (or --ladder with --plot)"));
+            return Err(CliError::usage(
+                "a SCENE is required (or --ladder with --plot)",
+            ));
         }
         return Ok(());
     };
@@ -247,7 +253,12 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
         .map_err(|e| CliError::failed(format!("{}: {e}", path.display())))
 }
 
+/// The commit measured: `$CLUSTRAY_COMMIT` if set (a binary built from a clean copy of a
+/// commit), else `git describe --always --dirty` of the working directory.
 fn git_commit() -> Option<String> {
+    if let Ok(c) = std::env::var("CLUSTRAY_COMMIT") {
+        return Some(c);
+    }
     let out = std::process::Command::new("git")
         .args(["describe", "--always", "--dirty", "--abbrev=12"])
         .output()
@@ -264,8 +275,8 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         }
     };
     let t = Instant::now();
-    let mut scene = load_obj(path, &LoadOptions::default())
-        .map_err(|e| CliError::failed(e.to_string()))?;
+    let mut scene =
+        load_obj(path, &LoadOptions::default()).map_err(|e| CliError::failed(e.to_string()))?;
     for w in &scene.warnings {
         if !a.quiet {
             eprintln!("clustray: warning: {w}");
@@ -278,7 +289,9 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
                 .map_err(|e| CliError::failed(e.to_string()))?
                 .ok_or_else(|| CliError::usage(format!("--camera {}: not found", c.display())))?,
         ),
-        None => Sidecar::load(&Sidecar::path_for(path)).map_err(|e| CliError::failed(e.to_string()))?,
+        None => {
+            Sidecar::load(&Sidecar::path_for(path)).map_err(|e| CliError::failed(e.to_string()))?
+        }
     };
     if a.scale != 1.0 {
         for p in &mut scene.mesh.positions {
@@ -313,8 +326,12 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         scene.mesh.triangle_count()
     ));
     let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
-    let engines = Engines::build(&device, &scene.mesh, cfg.backends.contains(&BackendKind::Bvh))
-        .map_err(CliError::failed)?;
+    let engines = Engines::build(
+        &device,
+        &scene.mesh,
+        cfg.backends.contains(&BackendKind::Bvh),
+    )
+    .map_err(CliError::failed)?;
     say(&format!(
         "built embree in {:.2} s{}",
         engines.embree_build_s,
@@ -365,7 +382,9 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         ..BenchReport::default()
     };
     let bounds = scene.mesh.bounds();
-    run(&engines, &workload, &bounds, cfg, &mut report, &mut |s| say(s))
-        .map_err(CliError::failed)?;
+    run(&engines, &workload, &bounds, cfg, &mut report, &mut |s| {
+        say(s)
+    })
+    .map_err(CliError::failed)?;
     Ok(report)
 }

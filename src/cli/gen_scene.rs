@@ -25,6 +25,8 @@ pub struct GenSceneArgs {
 }
 
 /// Runs `clustray gen-scene`.
+// `..LoadOptions::default()` keeps this building while the loader gains options.
+#[allow(clippy::needless_update)]
 pub fn run(a: GenSceneArgs) -> Result<(), CliError> {
     if a.triangles <= 14 {
         return Err(CliError::usage(format!(
@@ -59,8 +61,8 @@ pub fn run(a: GenSceneArgs) -> Result<(), CliError> {
                     ..LoadOptions::default()
                 },
             )
-                .map_err(|e| CliError::failed(e.to_string()))?
-                .mesh,
+            .map_err(|e| CliError::failed(e.to_string()))?
+            .mesh,
         ),
         None => None,
     };

@@ -342,7 +342,8 @@ pub fn generate(p: &GenParams) -> Result<Generated, String> {
         first_vertex: 0,
         vertices: positions.len(),
     }];
-    let copies: Vec<(Vec<[f32; 3]>, Vec<[u32; 3]>)> = places
+    type Copy = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+    let copies: Vec<Copy> = places
         .par_iter()
         .map(|pl| {
             let tris = &base.tris[..pl.tris];
@@ -391,7 +392,10 @@ fn io_err(path: &Path, e: std::io::Error) -> String {
     format!("{}: {e}", path.display())
 }
 
-fn write_atomic(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<(), String> {
+fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), String> {
     let tmp = PathBuf::from(format!("{}.tmp", path.display()));
     let file = std::fs::File::create(&tmp).map_err(|e| io_err(&tmp, e))?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
@@ -424,8 +428,14 @@ pub fn write_scene(g: &Generated, obj_path: &Path) -> Result<(), String> {
         Ok(())
     })?;
     write_atomic(toml_path.as_path(), |w| {
-        writeln!(w, "# clustray gen-scene camera: inside the room, looking at the objects")?;
-        writeln!(w, "width = 640\nheight = 480\nenvironment = [0.0, 0.0, 0.0]\n")?;
+        writeln!(
+            w,
+            "# clustray gen-scene camera: inside the room, looking at the objects"
+        )?;
+        writeln!(
+            w,
+            "width = 640\nheight = 480\nenvironment = [0.0, 0.0, 0.0]\n"
+        )?;
         writeln!(w, "[camera]")?;
         writeln!(w, "position = [5.0, 2.2, 0.4]")?;
         writeln!(w, "target = [5.0, 1.4, 6.0]")?;

@@ -1,0 +1,140 @@
+//! `clustray bench` end to end on the Cornell box with tiny sizes: the JSON report parses and
+//! has the fields of issue 5; bad parameters exit with status 2.
+
+use serde_json::Value;
+use std::process::Command;
+
+fn clustray() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_clustray"))
+}
+
+const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell-box.obj");
+
+#[test]
+fn bench_json_has_the_required_fields() {
+    let out = clustray()
+        .args([
+            "bench",
+            SCENE,
+            "--rays",
+            "6000",
+            "--reps",
+            "2",
+            "--threads",
+            "1",
+            "--json",
+            "-q",
+            "--sweep",
+            "angle",
+            "--sweep-angles",
+            "10,45",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
+    assert!(v["scene"].as_str().unwrap().ends_with("cornell-box.obj"));
+    assert!(v["triangles"].as_u64().unwrap() > 10);
+    let rays = v["rays"].as_u64().unwrap();
+    assert!(rays > 0 && rays <= 6000, "{rays}");
+    let results = v["results"].as_array().unwrap();
+    // Embree: 3 modes x 3 orders; BVH: 2 modes x 3 orders.
+    assert_eq!(results.len(), 15);
+    let mut baseline = 0;
+    for r in results {
+        let backend = r["backend"].as_str().unwrap();
+        assert!(backend == "embree" || backend == "bvh");
+        let order = r["order"].as_str().unwrap();
+        assert!(["generation", "random", "clustered"].contains(&order));
+        assert!(r["mode"].is_string());
+        assert_eq!(r["threads"].as_u64(), Some(1));
+        for k in [
+            "mrays_per_s",
+            "order_ns_per_ray",
+            "mrays_per_s_incl_order",
+            "ratio_vs_embree_random",
+        ] {
+            let x = r[k].as_f64().unwrap_or_else(|| panic!("{k} is a number"));
+            assert!(x.is_finite() && x > 0.0, "{k} = {x}");
+        }
+        assert!(r["mrays_per_s_incl_order"].as_f64() <= r["mrays_per_s"].as_f64());
+        match backend {
+            "bvh" => assert!(r["nodes_per_ray"].as_f64().unwrap() > 0.0),
+            _ => assert!(r["nodes_per_ray"].is_null()),
+        }
+        if backend == "embree" && r["mode"] == "single" && order == "random" {
+            baseline += 1;
+            let ratio = r["ratio_vs_embree_random"].as_f64().unwrap();
+            let expect =
+                r["mrays_per_s_incl_order"].as_f64().unwrap() / r["mrays_per_s"].as_f64().unwrap();
+            assert!((ratio - expect).abs() < 1e-9);
+        }
+    }
+    assert_eq!(baseline, 1);
+    let sweeps = v["sweeps"].as_array().unwrap();
+    assert_eq!(sweeps.len(), 2);
+    assert!(sweeps[0]["clusters"].as_u64().unwrap() >= sweeps[1]["clusters"].as_u64().unwrap());
+}
+
+#[test]
+fn only_and_table_output() {
+    let out = clustray()
+        .args([
+            "bench",
+            SCENE,
+            "--rays",
+            "3000",
+            "--reps",
+            "1",
+            "--threads",
+            "1",
+            "-q",
+            "--only",
+            "clustered,bvh,cluster",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("Mrays/s"), "{table}");
+    assert_eq!(table.lines().filter(|l| l.starts_with("bvh")).count(), 1);
+    // The cache-profiling baseline: order but trace nothing.
+    let out = clustray()
+        .args([
+            "bench",
+            SCENE,
+            "--rays",
+            "3000",
+            "--reps",
+            "1",
+            "-q",
+            "--only",
+            "random,none",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["results"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn bad_parameters_exit_2() {
+    for args in [
+        vec!["bench", SCENE, "--backend", "optix"],
+        vec!["bench", SCENE, "--sweep", "depth"],
+        vec!["bench", SCENE, "--threads", "0"],
+        vec!["bench", SCENE, "--cluster-angle", "0"],
+        vec!["bench", SCENE, "--only", "sorted,embree"],
+        vec!["bench", "/nonexistent/scene.obj"],
+        vec!["gen-scene", "--triangles", "10", "--out", "x.obj"],
+    ] {
+        let out = clustray().args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+}
