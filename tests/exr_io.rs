@@ -35,14 +35,14 @@ fn value(i: usize, k: usize) -> f32 {
         1.0e9,
         std::f32::consts::PI,
     ];
-    if (i + k) % 5 == 0 {
+    if (i + k).is_multiple_of(5) {
         specials[(i / 5 + k) % specials.len()]
     } else {
         // a scrambled but finite value with all mantissa bits in use
         let bits = ((i as u32).wrapping_mul(2_654_435_761) ^ (k as u32).wrapping_mul(0x9E37_79B9))
             & 0x3FFF_FFFF;
         let v = f32::from_bits(bits | 0x3000_0000);
-        if i % 3 == 0 {
+        if i.is_multiple_of(3) {
             -v
         } else {
             v

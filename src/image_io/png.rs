@@ -10,8 +10,11 @@ use std::path::Path;
 /// mapping: values are clamped to [0, 1] (NaN gives 0), encoded, and rounded to the nearest
 /// 8-bit code. `srgb_encode(0.5) == 188`.
 pub fn srgb_encode(linear: f32) -> u8 {
-    // `max` maps NaN to 0.
-    let l = f64::from(linear).max(0.0).min(1.0);
+    let l = if linear.is_nan() {
+        0.0
+    } else {
+        f64::from(linear).clamp(0.0, 1.0)
+    };
     let v = if l <= 0.003_130_8 {
         12.92 * l
     } else {
