@@ -945,3 +945,12 @@ fn random_mutations_of_a_valid_file_never_panic() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn bundled_cornell_box_loads_strictly_without_warnings() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.obj");
+    let s = load_obj(&p, &LoadOptions::default()).unwrap();
+    assert!(s.warnings.is_empty(), "{:#?}", s.warnings);
+    assert!(!s.emissive_triangles().is_empty());
+    assert!(s.mesh.triangle_count() >= 30);
+}
