@@ -142,3 +142,73 @@ fn layers_sum_to_beauty() {
         );
     }
 }
+
+#[test]
+fn bvh_backend_agrees_with_embree_per_pixel() {
+    // Same random numbers on both backends: paths differ only where a hit differs in its last
+    // bits (shared edges), so almost every pixel agrees to float rounding.
+    use clustray::backend::bvh::{BvhBackend, BvhMode};
+    let scene = common::cornell();
+    let s = RenderSettings {
+        spp: 8,
+        ..settings(Order::Clustered)
+    };
+    let e = render(
+        &scene,
+        &common::embree(&scene, EmbreeMode::Auto),
+        &s,
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .0
+    .beauty_mean();
+    for mode in [BvhMode::Single, BvhMode::Cluster] {
+        let b = render(
+            &scene,
+            &BvhBackend::new(&scene.mesh, mode),
+            &s,
+            &mut |_, _| {},
+        )
+        .unwrap()
+        .0
+        .beauty_mean();
+        let mut rel: Vec<f32> = e
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (*x - *y).abs().max_element() / x.max_element().max(1.0))
+            .collect();
+        rel.sort_by(f32::total_cmp);
+        eprintln!(
+            "{mode:?}: relative difference quantiles 50% {:.1e} 90% {:.1e} 97% {:.1e} 99% {:.1e} max {:.1e}",
+            rel[rel.len() / 2],
+            rel[rel.len() * 9 / 10],
+            rel[rel.len() * 97 / 100],
+            rel[rel.len() * 99 / 100],
+            rel[rel.len() - 1]
+        );
+        // Stated tolerance: 90% of pixels equal to float rounding (1e-6 relative); every pixel
+        // within 5% (a few of its 8 paths diverged at an edge); image means within 1%.
+        assert!(
+            rel[rel.len() * 9 / 10] <= 1e-6,
+            "{mode:?}: 90% quantile {}",
+            rel[rel.len() * 9 / 10]
+        );
+        assert!(
+            rel[rel.len() - 1] <= 0.05,
+            "{mode:?}: max {}",
+            rel[rel.len() - 1]
+        );
+        let (se, sb): (f32, f32) = (
+            e.iter().map(|v| v.element_sum()).sum(),
+            b.iter().map(|v| v.element_sum()).sum(),
+        );
+        assert!(
+            (se - sb).abs() / se < 0.01,
+            "{mode:?}: image means {se} vs {sb}"
+        );
+        eprintln!(
+            "{mode:?}: {close}/{} pixels within 1e-3, means {se} / {sb}",
+            e.len()
+        );
+    }
+}
