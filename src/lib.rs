@@ -13,6 +13,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod backend;
+pub mod capi;
 pub mod bench;
 pub mod bvh;
 pub mod cluster;

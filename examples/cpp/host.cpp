@@ -1,0 +1,244 @@
+// A C++ host of libclustray: loads a scene, traces a batch of rays in clustered and random
+// order and checks the hits agree exactly, checks occlusion against the hits, and renders a
+// small image. Exit code 0 on success.
+//
+//   g++ -std=c++17 -Wall -Wextra -Werror host.cpp $(pkg-config --cflags --libs clustray)
+//   ./a.out scenes/cornell-box.obj [--small]
+//
+// --small: few rays and a tiny image (for valgrind). --leak (after --small): deliberately
+// never releases the scene, so the leak check of the test can be seen to work.
+
+#include <clustray.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace {
+
+// Turns a clustray status into an exception carrying the thread's last error message.
+void check(clustray_error code, const char* what) {
+    if (code != CLUSTRAY_OK) {
+        throw std::runtime_error(std::string(what) + ": " + clustray_error_name(code) + ": " +
+                                 clustray_last_error_message());
+    }
+}
+
+void expect(bool ok, const std::string& what) {
+    if (!ok) throw std::runtime_error("check failed: " + what);
+}
+
+// Owns one reference to a device.
+class Device {
+public:
+    Device(clustray_backend backend, uint32_t threads) {
+        check(clustray_device_new(backend, threads, &handle_), "clustray_device_new");
+    }
+    ~Device() { clustray_device_release(handle_); }
+    Device(const Device&) = delete;
+    Device& operator=(const Device&) = delete;
+    clustray_device* get() const { return handle_; }
+
+private:
+    clustray_device* handle_ = nullptr;
+};
+
+// Owns one reference to a scene.
+class Scene {
+public:
+    Scene(const Device& device, const char* path) {
+        check(clustray_scene_new_from_obj(device.get(), path, &handle_),
+              "clustray_scene_new_from_obj");
+    }
+    ~Scene() {
+        if (!leak) clustray_scene_release(handle_);
+    }
+    static bool leak;
+    Scene(const Scene&) = delete;
+    Scene& operator=(const Scene&) = delete;
+    const clustray_scene* get() const { return handle_; }
+
+    std::vector<clustray_hit> trace(const std::vector<clustray_ray>& rays,
+                                    clustray_order order) const {
+        clustray_trace_options opts;
+        check(clustray_trace_options_init(&opts), "clustray_trace_options_init");
+        opts.order = order;
+        opts.seed = 42;
+        std::vector<clustray_hit> hits(rays.size());
+        check(clustray_trace(handle_, rays.data(), hits.data(), rays.size(), &opts),
+              "clustray_trace");
+        return hits;
+    }
+
+    std::vector<uint8_t> occluded(const std::vector<clustray_ray>& rays,
+                                  clustray_order order) const {
+        clustray_trace_options opts;
+        check(clustray_trace_options_init(&opts), "clustray_trace_options_init");
+        opts.order = order;
+        std::vector<uint8_t> occ(rays.size());
+        check(clustray_occluded(handle_, rays.data(), occ.data(), rays.size(), &opts),
+              "clustray_occluded");
+        return occ;
+    }
+
+private:
+    clustray_scene* handle_ = nullptr;
+};
+
+bool Scene::leak = false;
+
+bool same_hit(const clustray_hit& a, const clustray_hit& b) {
+    return std::memcmp(&a, &b, sizeof a) == 0;
+}
+
+std::vector<clustray_ray> random_rays(const Scene& scene, size_t n, uint32_t seed) {
+    float lo[3], hi[3];
+    check(clustray_scene_bounds(scene.get(), lo, hi), "clustray_scene_bounds");
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    std::vector<clustray_ray> rays(n);
+    for (auto& r : rays) {
+        for (int k = 0; k < 3; ++k) {
+            // Strictly inside the box, away from the walls.
+            float margin = 0.02f * (hi[k] - lo[k]);
+            r.origin[k] = lo[k] + margin + (hi[k] - lo[k] - 2 * margin) * unit(rng);
+            r.direction[k] = 2.0f * unit(rng) - 1.0f;
+        }
+        r.tnear = 0.0f;
+        r.tfar = INFINITY;
+    }
+    return rays;
+}
+
+int run(const char* path, bool small) {
+    std::printf("clustray %s (ABI %d)\n", clustray_version(), CLUSTRAY_ABI_VERSION);
+
+    // Errors come back as codes with a message naming the problem.
+    clustray_device* no_device = nullptr;
+    expect(clustray_device_new(CLUSTRAY_BACKEND_EMBREE, 0, nullptr) ==
+               CLUSTRAY_ERROR_NULL_ARGUMENT,
+           "NULL out-pointer is rejected");
+    expect(clustray_device_new(12345, 0, &no_device) == CLUSTRAY_ERROR_INVALID_ARGUMENT &&
+               no_device == nullptr,
+           "unknown backend is rejected");
+
+    Device device(CLUSTRAY_BACKEND_EMBREE, small ? 2 : 0);
+    {
+        clustray_scene* missing = nullptr;
+        clustray_error code =
+            clustray_scene_new_from_obj(device.get(), "no/such/scene.obj", &missing);
+        expect(code == CLUSTRAY_ERROR_IO && missing == nullptr, "missing OBJ gives IO");
+        expect(std::strstr(clustray_last_error_message(), "no/such/scene.obj") != nullptr,
+               "message names the missing file");
+    }
+
+    Scene scene(device, path);
+    size_t triangles = 0;
+    check(clustray_scene_triangle_count(scene.get(), &triangles), "triangle count");
+    std::printf("loaded %s: %zu triangles\n", path, triangles);
+
+    // Closest hits in every order: exactly the same answers, in our order.
+    const size_t n = small ? 300 : 50000;
+    std::vector<clustray_ray> rays = random_rays(scene, n, 7);
+    rays[n / 2].origin[0] = NAN;  // an invalid ray: a miss, never a crash
+    auto clustered = scene.trace(rays, CLUSTRAY_ORDER_CLUSTERED);
+    auto random = scene.trace(rays, CLUSTRAY_ORDER_RANDOM);
+    auto generation = scene.trace(rays, CLUSTRAY_ORDER_GENERATION);
+    size_t hits = 0;
+    for (size_t i = 0; i < n; ++i) {
+        expect(same_hit(clustered[i], random[i]) && same_hit(clustered[i], generation[i]),
+               "ray " + std::to_string(i) + " hits the same in every order");
+        if (clustered[i].primitive != CLUSTRAY_INVALID_ID) ++hits;
+    }
+    expect(clustered[n / 2].primitive == CLUSTRAY_INVALID_ID, "NaN ray misses");
+    expect(hits > n / 2, "most rays from inside the box hit a wall");
+    std::printf("traced %zu rays (%zu hits): clustered == random == generation\n", n, hits);
+
+    // Occlusion agrees with the hits: blocked just past each hit, free well before it.
+    std::vector<clustray_ray> past = rays, before = rays;
+    for (size_t i = 0; i < n; ++i) {
+        if (clustered[i].primitive == CLUSTRAY_INVALID_ID) continue;
+        past[i].tfar = clustered[i].t * 1.01f;
+        before[i].tfar = clustered[i].t * 0.5f;
+    }
+    auto occ_past = scene.occluded(past, CLUSTRAY_ORDER_CLUSTERED);
+    auto occ_before = scene.occluded(before, CLUSTRAY_ORDER_RANDOM);
+    for (size_t i = 0; i < n; ++i) {
+        bool hit = clustered[i].primitive != CLUSTRAY_INVALID_ID;
+        expect(occ_past[i] == (hit ? 1 : 0), "occluded past hit " + std::to_string(i));
+        expect(occ_before[i] == 0, "free before hit " + std::to_string(i));
+    }
+    std::printf("occlusion agrees with the closest hits\n");
+
+    // Several host threads on one scene at once.
+    {
+        std::vector<std::thread> threads;
+        std::vector<int> good(4, 0);
+        for (int t = 0; t < 4; ++t) {
+            threads.emplace_back([&, t] {
+                try {
+                    auto h = scene.trace(rays, t % 2 ? CLUSTRAY_ORDER_RANDOM
+                                                     : CLUSTRAY_ORDER_CLUSTERED);
+                    bool all = true;
+                    for (size_t i = 0; i < n; ++i) all = all && same_hit(h[i], clustered[i]);
+                    good[t] = all ? 1 : 0;
+                } catch (const std::exception& e) {
+                    std::fprintf(stderr, "thread %d: %s\n", t, e.what());
+                }
+            });
+        }
+        for (auto& th : threads) th.join();
+        for (int t = 0; t < 4; ++t) expect(good[t] == 1, "thread " + std::to_string(t));
+        std::printf("4 concurrent host threads agree\n");
+    }
+
+    // Render a small image with its light layers.
+    clustray_render_options ro;
+    check(clustray_render_options_init(&ro), "clustray_render_options_init");
+    ro.width = small ? 8 : 64;
+    ro.height = small ? 8 : 64;
+    ro.spp = small ? 1 : 8;
+    ro.max_depth = small ? 2 : 4;
+    const size_t px = size_t(ro.width) * ro.height;
+    std::vector<float> rgba(px * 4), layers(px * 16);
+    expect(clustray_render(scene.get(), &ro, rgba.data(), rgba.size() - 1, nullptr, 0) ==
+               CLUSTRAY_ERROR_BUFFER_TOO_SMALL,
+           "a too small buffer is rejected");
+    check(clustray_render(scene.get(), &ro, rgba.data(), rgba.size(), layers.data(),
+                          layers.size()),
+          "clustray_render");
+    double sum = 0.0;
+    for (size_t i = 0; i < px; ++i) {
+        for (int c = 0; c < 3; ++c) {
+            float v = rgba[4 * i + c];
+            expect(std::isfinite(v) && v >= 0.0f, "finite, non-negative pixel");
+            sum += v;
+        }
+    }
+    expect(sum > 0.0, "the image is not black");
+    std::printf("rendered %ux%u at %u spp: mean %.4f\n", ro.width, ro.height, ro.spp,
+                sum / double(3 * px));
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2) {
+        std::fprintf(stderr, "usage: %s SCENE.obj [--small]\n", argv[0]);
+        return 2;
+    }
+    bool small = argc > 2 && std::strcmp(argv[2], "--small") == 0;
+    Scene::leak = argc > 3 && std::strcmp(argv[3], "--leak") == 0;
+    try {
+        return run(argv[1], small);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "host: %s\n", e.what());
+        return 1;
+    }
+}

@@ -1,0 +1,80 @@
+//! The backend a device traces with, and the one place where the BVH backend is wired in.
+
+use super::error::{Error, CLUSTRAY_ERROR_BACKEND, CLUSTRAY_ERROR_UNSUPPORTED};
+use super::types::{clustray_backend, CLUSTRAY_BACKEND_BVH, CLUSTRAY_BACKEND_EMBREE};
+use crate::backend::embree::{EmbreeBackend, EmbreeMode};
+use crate::backend::Backend;
+use crate::embree::Device;
+use crate::scene::Mesh;
+
+/// A device's backend choice, with what it needs to build scenes.
+pub(crate) enum BackendKind {
+    /// Embree: scenes are built on this Embree device.
+    Embree(Device),
+    /// The pure-Rust BVH: needs nothing shared.
+    Bvh,
+}
+
+impl BackendKind {
+    /// Resolves a `clustray_backend` value; `threads` (0 = all cores) also caps Embree's own
+    /// build threads.
+    pub(crate) fn new(kind: clustray_backend, threads: usize) -> Result<BackendKind, Error> {
+        match kind {
+            CLUSTRAY_BACKEND_EMBREE => {
+                let config = if threads > 0 {
+                    format!("threads={threads}")
+                } else {
+                    String::new()
+                };
+                let device = Device::with_config(&config)
+                    .map_err(|e| Error::new(CLUSTRAY_ERROR_BACKEND, e.to_string()))?;
+                Ok(BackendKind::Embree(device))
+            }
+            CLUSTRAY_BACKEND_BVH => {
+                if BVH_AVAILABLE {
+                    Ok(BackendKind::Bvh)
+                } else {
+                    Err(bvh_unsupported())
+                }
+            }
+            other => Err(Error::invalid(format!(
+                "backend {other} is not a clustray_backend (expected CLUSTRAY_BACKEND_EMBREE = 0 \
+                 or CLUSTRAY_BACKEND_BVH = 1)"
+            ))),
+        }
+    }
+
+    /// Builds an acceleration structure over `mesh`. Call inside the device's thread pool.
+    pub(crate) fn build(&self, mesh: &Mesh) -> Result<Box<dyn Backend>, Error> {
+        match self {
+            BackendKind::Embree(device) => EmbreeBackend::new(device, mesh, EmbreeMode::Auto)
+                .map(|b| Box::new(b) as Box<dyn Backend>)
+                .map_err(|e| Error::new(CLUSTRAY_ERROR_BACKEND, e.to_string())),
+            BackendKind::Bvh => build_bvh(mesh),
+        }
+    }
+}
+
+// ---- BVH WIRING POINT ------------------------------------------------------------------------
+// The only place the C ABI names the pure-Rust BVH backend. To build without it, set
+// `BVH_AVAILABLE = false` and make `build_bvh` return `Err(bvh_unsupported())`: devices asking
+// for `CLUSTRAY_BACKEND_BVH` then fail with `CLUSTRAY_ERROR_UNSUPPORTED`.
+
+/// Whether `CLUSTRAY_BACKEND_BVH` is usable in this build.
+const BVH_AVAILABLE: bool = true;
+
+/// Builds the BVH backend (cluster traversal) over `mesh`.
+fn build_bvh(mesh: &Mesh) -> Result<Box<dyn Backend>, Error> {
+    use crate::backend::bvh::{BvhBackend, BvhMode};
+    Ok(Box::new(BvhBackend::new(mesh, BvhMode::Cluster)))
+}
+
+/// The error for a backend this build lacks.
+#[allow(dead_code)]
+fn bvh_unsupported() -> Error {
+    Error::new(
+        CLUSTRAY_ERROR_UNSUPPORTED,
+        "backend CLUSTRAY_BACKEND_BVH is not available in this build of clustray",
+    )
+}
+// ---- end of BVH WIRING POINT -----------------------------------------------------------------

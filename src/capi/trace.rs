@@ -1,0 +1,347 @@
+//! Closest-hit and occlusion queries over a caller's batch of rays.
+//!
+//! A batch is ordered with [`Ordering::compute`] (generation, random or clustered), built into
+//! ray records in slot order, traced cluster by cluster with clusters in parallel on the
+//! device's threads, and scattered back so that result `i` always belongs to ray `i`.
+
+use super::error::{clustray_error, guard, Error};
+use super::object::{clustray_scene, scene_ref};
+use super::types::{
+    clustray_hit, clustray_order, clustray_ray, clustray_trace_options, CLUSTRAY_INVALID_ID,
+    CLUSTRAY_ORDER_CLUSTERED, CLUSTRAY_ORDER_GENERATION, CLUSTRAY_ORDER_RANDOM,
+};
+use crate::backend::StreamKind;
+use crate::cluster::{ClusterParams, Order, Ordering};
+use crate::ray::{Ray, RayHit, INVALID_ID};
+use crate::render::wavefront::{split_clusters, trace_closest};
+use glam::Vec3;
+use rayon::prelude::*;
+use std::mem::MaybeUninit;
+
+/// The default trace options.
+pub(crate) const DEFAULT_TRACE_OPTIONS: clustray_trace_options = clustray_trace_options {
+    order: CLUSTRAY_ORDER_CLUSTERED,
+    cluster_angle_deg: 10.0,
+    cluster_cells: 0,
+    max_cluster: 1024,
+    seed: 0,
+};
+
+/// Resolves a `clustray_order` value.
+pub(crate) fn order_from(order: clustray_order) -> Result<Order, Error> {
+    match order {
+        CLUSTRAY_ORDER_CLUSTERED => Ok(Order::Clustered),
+        CLUSTRAY_ORDER_GENERATION => Ok(Order::Generation),
+        CLUSTRAY_ORDER_RANDOM => Ok(Order::Random),
+        other => Err(Error::invalid(format!(
+            "order {other} is not a clustray_order (expected CLUSTRAY_ORDER_CLUSTERED = 0, \
+             CLUSTRAY_ORDER_GENERATION = 1 or CLUSTRAY_ORDER_RANDOM = 2)"
+        ))),
+    }
+}
+
+/// Cluster parameters from the C options (0 = default for angle and max cluster), validated.
+pub(crate) fn cluster_params(
+    angle_deg: f32,
+    cells: u32,
+    max_cluster: u32,
+) -> Result<ClusterParams, Error> {
+    let d = ClusterParams::default();
+    let p = ClusterParams {
+        angle_deg: if angle_deg == 0.0 {
+            d.angle_deg
+        } else {
+            angle_deg
+        },
+        cells,
+        max_cluster: if max_cluster == 0 {
+            d.max_cluster
+        } else {
+            max_cluster
+        },
+        min_cluster: d.min_cluster.min(if max_cluster == 0 {
+            d.max_cluster
+        } else {
+            max_cluster
+        }),
+    };
+    p.validate().map_err(|m| {
+        Error::invalid(
+            m.replace("--cluster-angle", "cluster_angle_deg")
+                .replace("--cluster-cells", "cluster_cells"),
+        )
+    })?;
+    Ok(p)
+}
+
+/// Validated trace options.
+struct TraceOptions {
+    order: Order,
+    params: ClusterParams,
+    seed: u64,
+}
+
+impl TraceOptions {
+    fn from_c(opts: Option<&clustray_trace_options>) -> Result<TraceOptions, Error> {
+        let o = opts.unwrap_or(&DEFAULT_TRACE_OPTIONS);
+        Ok(TraceOptions {
+            order: order_from(o.order)?,
+            params: cluster_params(o.cluster_angle_deg, o.cluster_cells, o.max_cluster)?,
+            seed: o.seed,
+        })
+    }
+}
+
+/// The ray record for a caller's ray, or `None` if the ray is invalid (see `clustray_ray`).
+fn record(r: &clustray_ray, id: u32) -> Option<Ray> {
+    let org = Vec3::from(r.origin);
+    let dir = Vec3::from(r.direction);
+    let tnear = if r.tnear < 0.0 { 0.0 } else { r.tnear };
+    let valid = org.is_finite()
+        && dir.is_finite()
+        && dir != Vec3::ZERO
+        && !r.tnear.is_nan()
+        && !r.tfar.is_nan()
+        && tnear <= r.tfar;
+    valid.then(|| Ray::new(org, dir, tnear, r.tfar, id))
+}
+
+/// What is traced in place of an invalid ray: an empty interval, so no backend does work for
+/// it; its result is overwritten with a miss anyway.
+fn inactive(id: u32) -> Ray {
+    Ray::new(Vec3::ZERO, Vec3::Z, 0.0, 0.0, id)
+}
+
+/// The hit record of a miss.
+pub(crate) const MISS: clustray_hit = clustray_hit {
+    t: f32::INFINITY,
+    primitive: CLUSTRAY_INVALID_ID,
+    u: 0.0,
+    v: 0.0,
+    normal: [0.0; 3],
+};
+
+/// Orders `rays` and returns the ordering and, per slot, the source index and validity.
+fn order_batch(rays: &[clustray_ray], o: &TraceOptions, scene: &clustray_scene) -> Ordering {
+    Ordering::compute(o.order, &o.params, &scene.bounds, rays.len(), o.seed, |i| {
+        (Vec3::from(rays[i].origin), Vec3::from(rays[i].direction))
+    })
+}
+
+/// Checks a batch size: ray ids are 32-bit.
+fn check_len(n: usize) -> Result<(), Error> {
+    if n > u32::MAX as usize {
+        return Err(Error::invalid(format!(
+            "n = {n} rays is too many for one call (at most 2^32 - 1)"
+        )));
+    }
+    Ok(())
+}
+
+/// Closest hits of `rays` into `hits` (same length), in the caller's order.
+pub(crate) fn trace_batch(
+    scene: &clustray_scene,
+    rays: &[clustray_ray],
+    hits: &mut [MaybeUninit<clustray_hit>],
+    opts: Option<&clustray_trace_options>,
+) -> Result<(), Error> {
+    let o = TraceOptions::from_c(opts)?;
+    check_len(rays.len())?;
+    if rays.is_empty() {
+        return Ok(());
+    }
+    scene.device.pool.install(|| {
+        let ordering = order_batch(rays, &o, scene);
+        let mut stream: Vec<RayHit> = (0..rays.len())
+            .into_par_iter()
+            .map(|slot| {
+                let src = ordering.source(slot);
+                let ray = record(&rays[src], src as u32).unwrap_or_else(|| inactive(src as u32));
+                RayHit::new(ray)
+            })
+            .collect();
+        trace_closest(
+            scene.backend.as_ref(),
+            &mut stream,
+            &ordering.clusters,
+            o.order,
+            false,
+        );
+        let inverse = ordering.inverse();
+        hits.par_iter_mut().enumerate().for_each(|(src, out)| {
+            let slot = inverse.as_ref().map_or(src, |v| v[src] as usize);
+            let rh = &stream[slot];
+            out.write(
+                if rh.hit.geom_id == INVALID_ID || record(&rays[src], 0).is_none() {
+                    MISS
+                } else {
+                    clustray_hit {
+                        t: rh.ray.tfar,
+                        primitive: rh.hit.prim_id,
+                        u: rh.hit.u,
+                        v: rh.hit.v,
+                        normal: [rh.hit.ng_x, rh.hit.ng_y, rh.hit.ng_z],
+                    }
+                },
+            );
+        });
+    });
+    Ok(())
+}
+
+/// Occlusion of `rays` into `occluded` (1 = something lies in `[tnear, tfar]`), caller's order.
+pub(crate) fn occluded_batch(
+    scene: &clustray_scene,
+    rays: &[clustray_ray],
+    occluded: &mut [MaybeUninit<u8>],
+    opts: Option<&clustray_trace_options>,
+) -> Result<(), Error> {
+    let o = TraceOptions::from_c(opts)?;
+    check_len(rays.len())?;
+    if rays.is_empty() {
+        return Ok(());
+    }
+    scene.device.pool.install(|| {
+        let ordering = order_batch(rays, &o, scene);
+        let mut stream: Vec<Ray> = (0..rays.len())
+            .into_par_iter()
+            .map(|slot| {
+                let src = ordering.source(slot);
+                record(&rays[src], src as u32).unwrap_or_else(|| inactive(src as u32))
+            })
+            .collect();
+        let backend = scene.backend.as_ref();
+        split_clusters(&mut stream, &ordering.clusters)
+            .into_par_iter()
+            .for_each(|c| match o.order {
+                Order::Clustered => backend.occluded_cluster(c),
+                _ => backend.occluded(c, StreamKind::Unordered),
+            });
+        let inverse = ordering.inverse();
+        occluded.par_iter_mut().enumerate().for_each(|(src, out)| {
+            let slot = inverse.as_ref().map_or(src, |v| v[src] as usize);
+            let blocked = stream[slot].is_occluded() && record(&rays[src], 0).is_some();
+            out.write(u8::from(blocked));
+        });
+    });
+    Ok(())
+}
+
+/// Borrows a caller's array of `n` elements; NULL is allowed only for `n == 0`.
+///
+/// # Safety
+/// `p` is NULL or points to `n` readable, initialised `T`s not mutated during the call.
+unsafe fn slice_in<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Error> {
+    if n == 0 {
+        return Ok(&[]);
+    }
+    if p.is_null() {
+        return Err(Error::null(what));
+    }
+    // SAFETY: non-NULL, `n` elements readable by the caller's contract; `T` is plain data.
+    Ok(unsafe { std::slice::from_raw_parts(p, n) })
+}
+
+/// Borrows a caller's output array of `n` elements, possibly uninitialised; NULL is allowed
+/// only for `n == 0`.
+///
+/// # Safety
+/// `p` is NULL or points to `n` writable `T`s not accessed by anyone else during the call.
+pub(crate) unsafe fn slice_out<'a, T>(
+    p: *mut T,
+    n: usize,
+    what: &str,
+) -> Result<&'a mut [MaybeUninit<T>], Error> {
+    if n == 0 {
+        return Ok(&mut []);
+    }
+    if p.is_null() {
+        return Err(Error::null(what));
+    }
+    // SAFETY: non-NULL, `n` elements writable and unaliased by the caller's contract; viewed
+    // as `MaybeUninit`, so the memory need not be initialised, and it is only written.
+    Ok(unsafe { std::slice::from_raw_parts_mut(p as *mut MaybeUninit<T>, n) })
+}
+
+/// Fills `*opts` with the default trace options (clustered order, 10-degree cells, derived origin
+/// grid, clusters of at most 1024 rays, seed 0).
+///
+/// Errors: `NULL_ARGUMENT`.
+///
+/// # Safety
+/// `opts` is NULL or points to a writable `clustray_trace_options`.
+#[no_mangle]
+pub unsafe extern "C" fn clustray_trace_options_init(
+    opts: *mut clustray_trace_options,
+) -> clustray_error {
+    guard(|| {
+        if opts.is_null() {
+            return Err(Error::null("opts"));
+        }
+        // SAFETY: non-NULL and writable by the caller's contract.
+        unsafe { *opts = DEFAULT_TRACE_OPTIONS };
+        Ok(())
+    })
+}
+
+/// Closest hit of each of `n` rays: `hits[i]` is the hit of `rays[i]` whatever the trace
+/// order. Blocks until done; runs on the scene's device threads. Safe to call concurrently
+/// from many threads on the same scene.
+///
+/// `n == 0` does nothing and returns `CLUSTRAY_OK` (`rays` and `hits` may then be NULL).
+/// `opts` may be NULL (defaults). Invalid rays (NaN, see `clustray_ray`) report a miss.
+///
+/// Errors: `NULL_ARGUMENT`, `INVALID_ARGUMENT` (bad options, not a live scene, `n` above
+/// 2^32 - 1). On error `hits` is left unchanged.
+///
+/// # Safety
+/// `scene` is NULL or a live scene; `rays` points to `n` readable rays and `hits` to `n`
+/// writable hits (they must not overlap); `opts` is NULL or readable.
+#[no_mangle]
+pub unsafe extern "C" fn clustray_trace(
+    scene: *const clustray_scene,
+    rays: *const clustray_ray,
+    hits: *mut clustray_hit,
+    n: usize,
+    opts: *const clustray_trace_options,
+) -> clustray_error {
+    guard(|| {
+        // SAFETY: the caller's contract, for each pointer.
+        let s = unsafe { scene_ref(scene, "scene") }?;
+        // SAFETY: as above.
+        let rays = unsafe { slice_in(rays, n, "rays") }?;
+        // SAFETY: as above.
+        let hits = unsafe { slice_out(hits, n, "hits") }?;
+        // SAFETY: NULL or a readable options struct.
+        let opts = unsafe { opts.as_ref() };
+        trace_batch(s, rays, hits, opts)
+    })
+}
+
+/// Occlusion of each of `n` rays: `occluded[i]` is 1 if any surface lies on `rays[i]` within
+/// `[tnear, tfar]`, else 0 (also 0 for invalid rays). Same ordering, threading and error
+/// rules as `clustray_trace`.
+///
+/// # Safety
+/// `scene` is NULL or a live scene; `rays` points to `n` readable rays and `occluded` to `n`
+/// writable bytes; `opts` is NULL or readable.
+#[no_mangle]
+pub unsafe extern "C" fn clustray_occluded(
+    scene: *const clustray_scene,
+    rays: *const clustray_ray,
+    occluded: *mut u8,
+    n: usize,
+    opts: *const clustray_trace_options,
+) -> clustray_error {
+    guard(|| {
+        // SAFETY: the caller's contract, for each pointer.
+        let s = unsafe { scene_ref(scene, "scene") }?;
+        // SAFETY: as above.
+        let rays = unsafe { slice_in(rays, n, "rays") }?;
+        // SAFETY: as above.
+        let occluded = unsafe { slice_out(occluded, n, "occluded") }?;
+        // SAFETY: NULL or a readable options struct.
+        let opts = unsafe { opts.as_ref() };
+        occluded_batch(s, rays, occluded, opts)
+    })
+}

@@ -1,0 +1,125 @@
+//! The plain-data types of the C ABI: enumerations as integer typedefs with named constants
+//! (so an out-of-range value from C is an `INVALID_ARGUMENT`, never undefined behaviour), rays,
+//! hits and option structs.
+
+/// Tracing backend of a device.
+pub type clustray_backend = u32;
+/// Embree 3 (the default).
+pub const CLUSTRAY_BACKEND_EMBREE: clustray_backend = 0;
+/// clustray's pure-Rust BVH with cluster traversal.
+pub const CLUSTRAY_BACKEND_BVH: clustray_backend = 1;
+
+/// The order in which a batch of rays is traced. Results never depend on it; only speed does.
+pub type clustray_order = u32;
+/// Clustered by (direction cell, origin cell), as in the paper: the default.
+pub const CLUSTRAY_ORDER_CLUSTERED: clustray_order = 0;
+/// The caller's order.
+pub const CLUSTRAY_ORDER_GENERATION: clustray_order = 1;
+/// A deterministic shuffle (the incoherent baseline).
+pub const CLUSTRAY_ORDER_RANDOM: clustray_order = 2;
+
+/// Primitive id of a hit record that hit nothing (`UINT32_MAX`).
+pub const CLUSTRAY_INVALID_ID: u32 = u32::MAX;
+
+/// Version of the binary interface; the shared library's SONAME is `libclustray.so.<this>`.
+pub const CLUSTRAY_ABI_VERSION: u32 = 0;
+
+/// A ray: points `origin + t * direction` for `t` in `[tnear, tfar]`.
+///
+/// The direction need not be normalised (`t` is then in units of its length). `tfar` may be
+/// `INFINITY`. A ray whose origin or direction has a NaN or infinite component, whose
+/// direction is zero, whose `tnear` or `tfar` is NaN, or whose `tnear > tfar` is *invalid*:
+/// it is not traced and reports a miss (closest hit) or "not occluded" (occlusion). A negative
+/// `tnear` is treated as 0.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct clustray_ray {
+    /// Origin x, y, z.
+    pub origin: [f32; 3],
+    /// Start of the interval.
+    pub tnear: f32,
+    /// Direction x, y, z.
+    pub direction: [f32; 3],
+    /// End of the interval.
+    pub tfar: f32,
+}
+
+/// The closest hit of one ray.
+///
+/// On a miss: `t = INFINITY`, `primitive = CLUSTRAY_INVALID_ID`, `u = v = 0`, `normal = 0`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct clustray_hit {
+    /// Distance along the ray, in units of the ray direction's length.
+    pub t: f32,
+    /// Index of the triangle hit (the OBJ's faces after triangulation, or the caller's index
+    /// array), or `CLUSTRAY_INVALID_ID`.
+    pub primitive: u32,
+    /// Barycentric weight of the triangle's second vertex.
+    pub u: f32,
+    /// Barycentric weight of the triangle's third vertex.
+    pub v: f32,
+    /// Unnormalised geometric normal, `cross(v1 - v0, v2 - v0)` (Embree's `Ng`).
+    pub normal: [f32; 3],
+}
+
+/// Options of `clustray_trace` and `clustray_occluded`; initialise with
+/// `clustray_trace_options_init` (or zero it: all-zero options are the defaults), then change
+/// what you need. Passing NULL uses the defaults.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct clustray_trace_options {
+    /// Trace order (default `CLUSTRAY_ORDER_CLUSTERED`).
+    pub order: clustray_order,
+    /// Direction-cell width epsilon in degrees, in (0, 90]; 0 means the default, 10.
+    pub cluster_angle_deg: f32,
+    /// Origin grid cells per axis, at most 1024; 0 derives it from the batch size (default 0).
+    pub cluster_cells: u32,
+    /// Largest cluster, larger ones are split; 0 means the default, 1024.
+    pub max_cluster: u32,
+    /// Varies the random order between batches (default 0).
+    pub seed: u64,
+}
+
+/// A pinhole camera.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct clustray_camera {
+    /// Eye position.
+    pub position: [f32; 3],
+    /// Point looked at (must differ from `position`).
+    pub target: [f32; 3],
+    /// Up vector.
+    pub up: [f32; 3],
+    /// Vertical field of view in degrees, in (0, 180).
+    pub fov_y_deg: f32,
+}
+
+/// Options of `clustray_render`; initialise with `clustray_render_options_init`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct clustray_render_options {
+    /// Image width in pixels, 1..=65536 (default 256).
+    pub width: u32,
+    /// Image height in pixels, 1..=65536 (default 256).
+    pub height: u32,
+    /// Samples per pixel, 1..=1048576 (default 16).
+    pub spp: u32,
+    /// Maximum scattering events per path, at most 1024 (default 8; 0 = emitters only).
+    pub max_depth: u32,
+    /// Ray order of every depth (default `CLUSTRAY_ORDER_CLUSTERED`).
+    pub order: clustray_order,
+    /// Direction-cell width epsilon in degrees, in (0, 90]; 0 means the default, 10.
+    pub cluster_angle_deg: f32,
+    /// Origin grid cells per axis, at most 1024; 0 = derived (default 0).
+    pub cluster_cells: u32,
+    /// Largest cluster; 0 means the default, 1024.
+    pub max_cluster: u32,
+    /// Random seed (default 0). The image depends on it, never on order or thread count.
+    pub seed: u32,
+    /// 0: the scene's camera (the OBJ's `.toml` sidecar, else one framing the scene);
+    /// 1: `camera` below (default 0).
+    pub use_camera: u32,
+    /// The camera used when `use_camera` is 1.
+    pub camera: clustray_camera,
+}
