@@ -2,7 +2,7 @@
 # each installs what is missing (Debian packages, as root or with sudo), then builds.
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
-APT_PACKAGES := libembree-dev libclang-dev clang libopenexr-dev openexr pkg-config unzip valgrind g++
+APT_PACKAGES := libembree-dev libclang-dev clang libopenexr-dev openexr pkg-config unzip valgrind g++ fonts-dejavu-core
 CARGO ?= cargo
 
 .PHONY: deps render test lint

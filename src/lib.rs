@@ -19,6 +19,7 @@ pub mod bvh;
 pub mod cluster;
 pub mod embree;
 pub mod image_io;
+pub mod memory;
 pub mod ray;
 pub mod render;
 pub mod scene;

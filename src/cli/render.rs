@@ -65,6 +65,9 @@ pub struct RenderArgs {
     /// Also write a multi-layer OpenEXR (beauty, the four light layers, albedo, normal, depth).
     #[arg(long)]
     pub exr: Option<PathBuf>,
+    /// Skip bad OBJ/MTL lines and faces with a warning instead of failing (default: strict).
+    #[arg(long)]
+    pub lenient: bool,
     /// No progress bar and no summary.
     #[arg(long, short)]
     pub quiet: bool,
@@ -119,6 +122,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         ..RenderSettings::default()
     };
     settings.validate().map_err(CliError::usage)?;
+    settings.paths_per_pass().map_err(CliError::usage)?;
     check_output(&a.out, "--out")?;
     if let Some(exr) = &a.exr {
         check_output(exr, "--exr")?;
@@ -144,8 +148,14 @@ fn render_with(
     bvh_mode: BvhMode,
 ) -> Result<(), CliError> {
     let t_load = Instant::now();
-    let scene =
-        load_obj(&a.scene, &LoadOptions::default()).map_err(|e| CliError::failed(e.to_string()))?;
+    let scene = load_obj(
+        &a.scene,
+        &LoadOptions {
+            lenient: a.lenient,
+            ..LoadOptions::default()
+        },
+    )
+    .map_err(|e| CliError::failed(e.to_string()))?;
     for w in &scene.warnings {
         eprintln!("clustray: warning: {w}");
     }

@@ -89,7 +89,44 @@ impl RenderSettings {
         }
         self.cluster.validate()
     }
+
+    /// Bytes the film needs (sums of beauty, four layers, albedo, normal and depth, plus the
+    /// means computed for output).
+    pub fn film_bytes(&self) -> u64 {
+        let pixels = self.width as u64 * self.height as u64;
+        pixels * (2 * 7 * std::mem::size_of::<Vec3>() as u64 + 2 * 4)
+    }
+
+    /// The number of paths each pass may hold: `max_paths`, lowered so a pass fits in half of
+    /// the memory left after the film. Fails (naming the sizes) when even the film does not fit.
+    pub fn paths_per_pass(&self) -> Result<usize, String> {
+        let Some(avail) = crate::memory::mem_available() else {
+            return Ok(self.max_paths);
+        };
+        let film = self.film_bytes();
+        if film > avail / 10 * 8 {
+            return Err(format!(
+                "image {}x{} needs {} for its film, but only {} of memory is available",
+                self.width,
+                self.height,
+                crate::memory::gib(film),
+                crate::memory::gib(avail)
+            ));
+        }
+        let fit = ((avail - film) / 2 / PATH_BYTES) as usize;
+        Ok(self.max_paths.min(fit.max(4096)))
+    }
 }
+
+/// Upper bound of the bytes one path in flight costs: its state, its ray in the generation
+/// list, the ordered stream record, its shading result, a shadow ray and the sort buffers.
+pub const PATH_BYTES: u64 = (std::mem::size_of::<Path>()
+    + 2 * std::mem::size_of::<Ray>()
+    + std::mem::size_of::<RayHit>()
+    + std::mem::size_of::<ShadeOut>()
+    + std::mem::size_of::<ShadowRay>()
+    + std::mem::size_of::<Ray>()
+    + 4 * 16) as u64;
 
 /// Counters of one depth, summed over passes.
 #[derive(Clone, Debug, Default)]
@@ -220,6 +257,7 @@ pub fn render(
     on_pass: &mut dyn FnMut(usize, usize),
 ) -> Result<(Film, RenderStats), String> {
     settings.validate()?;
+    settings.paths_per_pass()?;
     let start = Instant::now();
     let lights = Lights::new(scene);
     let ctx = Ctx {
@@ -230,7 +268,7 @@ pub fn render(
     let camera = Camera::new(&scene.camera, settings.width, settings.height);
     let mut film = Film::new(settings.width, settings.height);
     let items = film.pixels() as u64 * settings.spp as u64;
-    let per_pass = settings.max_paths.max(1) as u64;
+    let per_pass = settings.paths_per_pass()?.max(1) as u64;
     let passes = items.div_ceil(per_pass) as usize;
     let mut stats = RenderStats {
         passes,
@@ -310,7 +348,13 @@ fn render_pass(
 
         // (3) trace cluster by cluster.
         let t1 = Instant::now();
-        trace_closest(backend, &mut buffers.stream, &ordering.clusters, s.order, depth == 0);
+        trace_closest(
+            backend,
+            &mut buffers.stream,
+            &ordering.clusters,
+            s.order,
+            depth == 0,
+        );
         ds.trace_s += t1.elapsed().as_secs_f64();
 
         // (1, next depth) shade the hits in slot order, storing the new rays. Results are

@@ -111,18 +111,10 @@ impl SceneError {
     }
 }
 
-/// `MemAvailable` from `/proc/meminfo`, in bytes.
-fn mem_available() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    kb.checked_mul(1024)
-}
-
 /// The triangle limit for `opts` (never above `u32::MAX`: indices are 32-bit).
 pub fn triangle_limit(opts: &LoadOptions) -> u64 {
     opts.max_triangles
-        .or_else(|| mem_available().map(|m| m / BYTES_PER_TRIANGLE))
+        .or_else(|| crate::memory::mem_available().map(|m| m / BYTES_PER_TRIANGLE))
         .unwrap_or(u64::MAX)
         .min(u64::from(u32::MAX))
 }
@@ -190,7 +182,7 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
         )));
     }
     // The text, its cleaned copy and tobj's buffers must fit.
-    if let Some(avail) = mem_available() {
+    if let Some(avail) = crate::memory::mem_available() {
         if meta.len().saturating_mul(4) > avail {
             return Err(SceneError::TooLarge {
                 path: path.to_path_buf(),
