@@ -206,9 +206,5 @@ fn bvh_backend_agrees_with_embree_per_pixel() {
             (se - sb).abs() / se < 0.01,
             "{mode:?}: image means {se} vs {sb}"
         );
-        eprintln!(
-            "{mode:?}: {close}/{} pixels within 1e-3, means {se} / {sb}",
-            e.len()
-        );
     }
 }
