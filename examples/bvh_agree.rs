@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! cargo run --release --example bvh_agree -- agree     # ~1M rays over 4 scenes vs Embree
-//! cargo run --release --example bvh_agree -- perf [N]  # build + Mrays/s, N bounce rays
+//! cargo run --release --example bvh_agree -- perf [N] [SCENE] [--no-threads]
+//!     # build numbers, then Mrays/s on N bounce rays, Embree and BVH runs interleaved
 //! ```
 //! Scenes are unzipped from `../shared/scenes` into `target/bvh-scenes`. The generated scene
 //! is the conference room with five bunnies in it (about 1.05M triangles).
@@ -275,14 +276,75 @@ fn mrays(n: usize, secs: f64) -> f64 {
     n as f64 / secs / 1e6
 }
 
+/// Timed repetitions per measurement.
+const REPS: usize = 3;
+
+fn median<const N: usize>(mut x: [f64; N]) -> f64 {
+    x.sort_by(f64::total_cmp);
+    x[N / 2]
+}
+
 fn time<F: FnMut()>(mut f: F) -> f64 {
-    f(); // warm-up
     let t = Instant::now();
     f();
     t.elapsed().as_secs_f64()
 }
 
-fn perf(n: usize) {
+/// Times `f` `REPS` times for each of the closures, interleaved (one run of each per
+/// repetition, after one warm-up round), and returns the medians: the ratios then compare
+/// runs made under the same machine load.
+fn interleaved<const K: usize>(fs: &mut [&mut dyn FnMut(); K]) -> [f64; K] {
+    for f in fs.iter_mut() {
+        f();
+    }
+    let mut t = [[0f64; K]; REPS];
+    for row in t.iter_mut() {
+        for (x, f) in row.iter_mut().zip(fs.iter_mut()) {
+            *x = time(&mut **f);
+        }
+    }
+    std::array::from_fn(|k| median(t.map(|row| row[k])))
+}
+
+/// Traces `r` (copied into `w` first) on `be`: in chunks of 4096 when `cl` is empty, else
+/// cluster by cluster; on all threads when `par`.
+fn trace(
+    be: &dyn Backend,
+    w: &mut [RayHit],
+    r: &[RayHit],
+    cl: &[(usize, usize)],
+    kind: StreamKind,
+    par: bool,
+) {
+    w.copy_from_slice(r);
+    match (cl.is_empty(), par) {
+        (true, false) => w.chunks_mut(4096).for_each(|c| be.intersect(c, kind)),
+        (true, true) => w.par_chunks_mut(4096).for_each(|c| be.intersect(c, kind)),
+        (false, false) => {
+            for &(s, e) in cl {
+                be.intersect(&mut w[s..e], kind);
+            }
+        }
+        (false, true) => {
+            // Cluster ranges are disjoint and ordered: split the slice along them.
+            let mut parts = Vec::with_capacity(cl.len());
+            let mut rest: &mut [RayHit] = w;
+            let mut at = 0;
+            for &(s, e) in cl {
+                let (_, r1) = std::mem::take(&mut rest).split_at_mut(s - at);
+                let (c, r2) = r1.split_at_mut(e - s);
+                parts.push(c);
+                rest = r2;
+                at = e;
+            }
+            parts.into_par_iter().for_each(|c| be.intersect(c, kind));
+        }
+    }
+}
+
+/// Build numbers, then Mrays/s of Embree and the BVH on the scenes whose name contains
+/// `only` (all if empty), one thread and (when `threads`) all threads, then counters.
+fn perf(n: usize, only: &str, threads: bool) {
     let dev = Device::new().expect("embree");
     let conf = scene("conference.zip", "conference.obj");
     let bunny = scene("bunny.zip", "bunny.obj");
@@ -292,6 +354,9 @@ fn perf(n: usize) {
         ("conference", &conf, true),
         ("generated-1M", &big, true),
     ] {
+        if !name.contains(only) {
+            continue;
+        }
         let _warm = Bvh::build(m); // first build warms the pool and the allocator
         let bvh = Bvh::build(m);
         let s = *bvh.stats();
@@ -301,12 +366,13 @@ fn perf(n: usize) {
             .expect("pool");
         let st = t1.install(|| Bvh::build(m).stats().build_time);
         println!(
-            "{name}: {} tris, build {:.1} ms ({} threads), {:.1} ms (1 thread), {} nodes, {:.1} node B/tri, {:.1} B/tri total, SAH {:.2}, depth {}",
+            "{name}: {} tris, build {:.1} ms ({} threads), {:.1} ms (1 thread), {} nodes, {} leaves, {:.1} node B/tri, {:.1} B/tri total, SAH {:.2}, depth {}",
             s.triangles,
             s.build_time.as_secs_f64() * 1e3,
             rayon::current_num_threads(),
             st.as_secs_f64() * 1e3,
             s.nodes,
+            s.leaves,
             s.node_bytes_per_triangle,
             s.bytes_per_triangle,
             s.sah_cost,
@@ -323,74 +389,64 @@ fn perf(n: usize) {
         let emb = EmbreeBackend::new(&dev, m, EmbreeMode::Single).expect("embree");
         let be_single = BvhBackend::from_bvh(bvh.clone(), BvhMode::Single);
         let be_cluster = BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster);
-        let run = |be: &dyn Backend, r: &[RayHit], cl: &[(usize, usize)], kind: StreamKind| {
-            let mut w = r.to_vec();
-            time(|| {
-                w.copy_from_slice(r);
-                if cl.is_empty() {
-                    w.chunks_mut(4096).for_each(|c| be.intersect(c, kind));
-                } else {
-                    for &(s, e) in cl {
-                        be.intersect(&mut w[s..e], kind);
-                    }
-                }
-            })
-        };
-        let e_rand = run(&emb, &rays, &[], StreamKind::Unordered);
-        let s_rand = run(&be_single, &rays, &[], StreamKind::Unordered);
         let mut sorted = rays.clone();
         let cl = clusters(&mut sorted, &b, 8, 5, 128, 1024);
-        let e_sort = run(&emb, &sorted, &[], StreamKind::Unordered);
-        let s_sort = run(&be_single, &sorted, &[], StreamKind::Unordered);
-        let c_sort = run(&be_cluster, &sorted, &cl, StreamKind::Cluster);
         let avg = sorted.len() as f64 / cl.len() as f64;
+        let nr = rays.len();
+        let mut w = rays.clone();
+        let un = StreamKind::Unordered;
+        let t1 = |w: &mut Vec<RayHit>, be: &dyn Backend, r: &[RayHit], cl: &[(usize, usize)]| {
+            let kind = if cl.is_empty() {
+                un
+            } else {
+                StreamKind::Cluster
+            };
+            trace(be, w, r, cl, kind, false)
+        };
+        let w = std::cell::RefCell::new(&mut w);
+        let [e_rand, s_rand, e_sort, s_sort, c_sort] = interleaved(&mut [
+            &mut || t1(&mut w.borrow_mut(), &emb, &rays, &[]),
+            &mut || t1(&mut w.borrow_mut(), &be_single, &rays, &[]),
+            &mut || t1(&mut w.borrow_mut(), &emb, &sorted, &[]),
+            &mut || t1(&mut w.borrow_mut(), &be_single, &sorted, &[]),
+            &mut || t1(&mut w.borrow_mut(), &be_cluster, &sorted, &cl),
+        ]);
         println!(
-            "  1 thread, {} bounce rays: embree random {:.2} Mrays/s | bvh single random {:.2} ({:.2}x) | embree sorted {:.2} | bvh single sorted {:.2} | bvh cluster sorted {:.2} ({:.2}x embree random), {} clusters avg {avg:.0} rays",
-            rays.len(),
-            mrays(n, e_rand),
-            mrays(n, s_rand),
+            "  1 thread, {nr} bounce rays, interleaved, median of {REPS}: embree random {:.2} Mrays/s | bvh single random {:.2} ({:.2}x) | embree sorted {:.2} | bvh single sorted {:.2} | bvh cluster sorted {:.2} ({:.2}x embree random), {} clusters avg {avg:.0} rays",
+            mrays(nr, e_rand),
+            mrays(nr, s_rand),
             e_rand / s_rand,
-            mrays(n, e_sort),
-            mrays(n, s_sort),
-            mrays(n, c_sort),
+            mrays(nr, e_sort),
+            mrays(nr, s_sort),
+            mrays(nr, c_sort),
             e_rand / c_sort,
             cl.len()
         );
-        // All threads.
-        let par = |be: &dyn Backend, r: &[RayHit], cl: &[(usize, usize)], kind: StreamKind| {
-            let mut w = r.to_vec();
-            time(|| {
-                w.copy_from_slice(r);
-                if cl.is_empty() {
-                    w.par_chunks_mut(4096).for_each(|c| be.intersect(c, kind));
-                } else {
-                    // Cluster ranges are disjoint and ordered: split the slice along them.
-                    let mut parts = Vec::with_capacity(cl.len());
-                    let mut rest: &mut [RayHit] = &mut w;
-                    let mut at = 0;
-                    for &(s, e) in cl {
-                        let (_, r1) = std::mem::take(&mut rest).split_at_mut(s - at);
-                        let (c, r2) = r1.split_at_mut(e - s);
-                        parts.push(c);
-                        rest = r2;
-                        at = e;
-                    }
-                    parts.into_par_iter().for_each(|c| be.intersect(c, kind));
-                }
-            })
-        };
-        let pe = par(&emb, &rays, &[], StreamKind::Unordered);
-        let ps = par(&be_single, &rays, &[], StreamKind::Unordered);
-        let pc = par(&be_cluster, &sorted, &cl, StreamKind::Cluster);
-        println!(
-            "  {} threads: embree random {:.2} | bvh single random {:.2} ({:.2}x) | bvh cluster sorted {:.2} ({:.2}x)",
-            rayon::current_num_threads(),
-            mrays(n, pe),
-            mrays(n, ps),
-            pe / ps,
-            mrays(n, pc),
-            pe / pc
-        );
+        if threads {
+            let tp =
+                |w: &mut Vec<RayHit>, be: &dyn Backend, r: &[RayHit], cl: &[(usize, usize)]| {
+                    let kind = if cl.is_empty() {
+                        un
+                    } else {
+                        StreamKind::Cluster
+                    };
+                    trace(be, w, r, cl, kind, true)
+                };
+            let [pe, ps, pc] = interleaved(&mut [
+                &mut || tp(&mut w.borrow_mut(), &emb, &rays, &[]),
+                &mut || tp(&mut w.borrow_mut(), &be_single, &rays, &[]),
+                &mut || tp(&mut w.borrow_mut(), &be_cluster, &sorted, &cl),
+            ]);
+            println!(
+                "  {} threads, interleaved, median of {REPS}: embree random {:.2} | bvh single random {:.2} ({:.2}x) | bvh cluster sorted {:.2} ({:.2}x)",
+                rayon::current_num_threads(),
+                mrays(nr, pe),
+                mrays(nr, ps),
+                pe / ps,
+                mrays(nr, pc),
+                pe / pc
+            );
+        }
         // Counters.
         let mut cs = Counters::default();
         let mut w = rays.clone();
@@ -420,7 +476,12 @@ fn main() {
             args.get(2)
                 .and_then(|s| s.parse().ok())
                 .unwrap_or(1_000_000),
+            args.get(3)
+                .map(String::as_str)
+                .filter(|s| !s.starts_with("--"))
+                .unwrap_or(""),
+            !args.iter().any(|a| a == "--no-threads"),
         ),
-        _ => eprintln!("usage: bvh_agree agree | perf [N]"),
+        _ => eprintln!("usage: bvh_agree agree | perf [N] [SCENE] [--no-threads]"),
     }
 }

@@ -109,32 +109,30 @@ pub(crate) fn build(mesh: &Mesh) -> Built {
         (Some(n), d)
     };
 
-    let tris: Vec<Tri> = refs
-        .par_iter()
-        .map(|r| {
-            let [a, b, c] = mesh.indices[r.idx as usize];
-            Tri {
-                v0: mesh.positions[a as usize],
-                v1: mesh.positions[b as usize],
-                v2: mesh.positions[c as usize],
-                prim: r.idx,
-            }
-        })
-        .collect();
-
-    let mut nodes = Vec::with_capacity(refs.len() / 4 + 1);
-    let mut leaves = 0;
+    let mut out = Out {
+        nodes: Vec::with_capacity(refs.len() / 4 + 1),
+        tris: Vec::with_capacity(refs.len() + refs.len() / 2),
+        leaves: 0,
+        refs: &refs,
+        mesh,
+    };
     match &root {
-        None => nodes.push(Node4::EMPTY),
+        None => out.nodes.push(Node4::EMPTY),
         Some(leaf @ BNode::Leaf { .. }) => {
-            nodes.push(Node4::EMPTY);
-            let (enc, cnt) = collapse(leaf, &mut nodes, &mut leaves);
-            nodes[0].set(0, leaf.bb(), enc, cnt);
+            out.nodes.push(Node4::EMPTY);
+            let (enc, cnt) = collapse(leaf, &mut out);
+            out.nodes[0].set(0, leaf.bb(), enc, cnt);
         }
         Some(inner) => {
-            collapse(inner, &mut nodes, &mut leaves);
+            collapse(inner, &mut out);
         }
     }
+    let Out {
+        nodes,
+        tris,
+        leaves,
+        ..
+    } = out;
     Built {
         nodes,
         tris,
@@ -373,17 +371,48 @@ fn partition(refs: &mut [PrimRef], pred: impl Fn(&PrimRef) -> bool) -> usize {
     }
 }
 
-/// Collapses the binary subtree `node` into wide nodes appended to `nodes` (pre-order).
+/// Output of the collapse: wide nodes in pre-order and the leaf triangles in leaf order, each
+/// leaf starting at a multiple of four.
+struct Out<'a> {
+    nodes: Vec<Node4>,
+    tris: Vec<Tri>,
+    leaves: usize,
+    refs: &'a [PrimRef],
+    mesh: &'a Mesh,
+}
+
+/// Never-hit padding between leaves.
+const PAD: Tri = Tri {
+    v0: [f32::NAN; 3],
+    v1: [f32::NAN; 3],
+    v2: [f32::NAN; 3],
+    prim: u32::MAX,
+};
+
+/// Collapses the binary subtree `node` into wide nodes appended to `out` (pre-order).
 /// Returns the child-slot encoding and triangle count (0 for inner nodes).
-fn collapse(node: &BNode, nodes: &mut Vec<Node4>, leaves: &mut usize) -> (u32, u32) {
+fn collapse(node: &BNode, out: &mut Out) -> (u32, u32) {
     match node {
         BNode::Leaf { start, count, .. } => {
-            *leaves += 1;
+            out.leaves += 1;
             if *count == 0 {
-                (EMPTY_CHILD, 0)
-            } else {
-                (LEAF_BIT | start, *count)
+                return (EMPTY_CHILD, 0);
             }
+            let first = out.tris.len();
+            let (s, n) = (*start as usize, *count as usize);
+            for r in &out.refs[s..s + n] {
+                let [a, b, c] = out.mesh.indices[r.idx as usize];
+                out.tris.push(Tri {
+                    v0: out.mesh.positions[a as usize],
+                    v1: out.mesh.positions[b as usize],
+                    v2: out.mesh.positions[c as usize],
+                    prim: r.idx,
+                });
+            }
+            while !out.tris.len().is_multiple_of(4) {
+                out.tris.push(PAD);
+            }
+            (LEAF_BIT | first as u32, *count)
         }
         BNode::Inner { kids, .. } => {
             let mut slots: Vec<&BNode> = vec![&kids[0], &kids[1]];
@@ -406,11 +435,11 @@ fn collapse(node: &BNode, nodes: &mut Vec<Node4>, leaves: &mut usize) -> (u32, u
                     slots.push(&kids[1]);
                 }
             }
-            let idx = nodes.len();
-            nodes.push(Node4::EMPTY);
+            let idx = out.nodes.len();
+            out.nodes.push(Node4::EMPTY);
             for (i, s) in slots.iter().enumerate() {
-                let (enc, cnt) = collapse(s, nodes, leaves);
-                nodes[idx].set(i, s.bb(), enc, cnt);
+                let (enc, cnt) = collapse(s, out);
+                out.nodes[idx].set(i, s.bb(), enc, cnt);
             }
             (idx as u32, 0)
         }

@@ -8,7 +8,9 @@
 //! The triangle test and the tie-break are the single-ray traversal's, and the result of a ray
 //! does not depend on the order its triangles are tested in, so both give identical results.
 
-use super::single::{any_from, closest_from, new_stack, prepare, Entry, Stack};
+use super::single::{
+    any_from, closest_from, leaf_any, leaf_closest, new_stack, prepare, Entry, Stack,
+};
 use super::tri::{Best, RayPre};
 use super::{
     fmax, fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, EMPTY_CHILD, LEAF_BIT,
@@ -149,29 +151,21 @@ impl Walk {
         e: &CEntry,
         c: &mut Counters,
     ) {
-        let first = (e.child & !LEAF_BIT) as usize;
-        let tris = bvh.tris.get(first..first + e.count as usize).unwrap_or(&[]);
         let act = &self.arena[e.start as usize..(e.start + e.len) as usize];
         if COUNT {
-            c.triangles_tested += (tris.len() * act.len()) as u64;
+            c.triangles_tested += e.count as u64 * act.len() as u64;
         }
-        for (k, tri) in tris.iter().enumerate() {
-            for &i in act {
-                let i = i as usize;
-                if ANY {
-                    if self.tfar[i] == f32::NEG_INFINITY {
-                        continue;
-                    }
-                    if let Some(h) = self.pre[i].intersect(tri) {
-                        if Best::within(h, self.tfar[i]) {
-                            self.tfar[i] = f32::NEG_INFINITY;
-                        }
-                    }
-                } else if let Some(h) = self.pre[i].intersect(tri) {
-                    let b = &mut self.best[i];
-                    b.offer(h, tri.prim, (first + k) as u32);
-                    self.tfar[i] = b.t;
+        for &i in act {
+            let i = i as usize;
+            if ANY {
+                let tf = self.tfar[i];
+                if tf != f32::NEG_INFINITY && leaf_any(bvh, &self.pre[i], e.child, e.count, tf) {
+                    self.tfar[i] = f32::NEG_INFINITY;
                 }
+            } else {
+                let b = &mut self.best[i];
+                leaf_closest(bvh, &self.pre[i], e.child, e.count, b);
+                self.tfar[i] = b.t;
             }
         }
     }

@@ -16,6 +16,7 @@ mod single;
 mod tri;
 
 pub use tri::Tri;
+use tri::Tri4;
 
 use crate::ray::{Ray, RayHit};
 use crate::scene::{Aabb, Mesh};
@@ -102,7 +103,7 @@ pub struct BvhStats {
     pub max_depth: u32,
     /// Bytes of the wide nodes.
     pub node_bytes: usize,
-    /// Bytes of the reordered triangle array.
+    /// Bytes of the reordered triangle array and its four-wide packed copy.
     pub triangle_bytes: usize,
     /// Node bytes per mesh triangle.
     pub node_bytes_per_triangle: f64,
@@ -118,6 +119,9 @@ pub struct BvhStats {
 pub struct Bvh {
     nodes: Vec<Node4>,
     tris: Vec<Tri>,
+    /// `tris` in packs of four (`packs[k]` holds `tris[4k..4k + 4]`); leaves start at
+    /// multiples of four, padded with never-hit triangles.
+    packs: Vec<Tri4>,
     stats: BvhStats,
 }
 
@@ -166,7 +170,9 @@ impl Bvh {
         let build_time = t0.elapsed();
         let n = mesh.triangle_count();
         let node_bytes = b.nodes.len() * std::mem::size_of::<Node4>();
-        let triangle_bytes = b.tris.len() * std::mem::size_of::<Tri>();
+        let packs: Vec<Tri4> = b.tris.chunks(4).map(Tri4::pack).collect();
+        let triangle_bytes =
+            b.tris.len() * std::mem::size_of::<Tri>() + packs.len() * std::mem::size_of::<Tri4>();
         let per = |x: usize| if n == 0 { 0.0 } else { x as f64 / n as f64 };
         let mut bvh = Bvh {
             stats: BvhStats {
@@ -184,6 +190,7 @@ impl Bvh {
             },
             nodes: b.nodes,
             tris: b.tris,
+            packs,
         };
         bvh.stats.sah_cost = bvh.compute_sah();
         bvh
@@ -199,7 +206,8 @@ impl Bvh {
         &self.nodes
     }
 
-    /// The reordered triangles that leaves index.
+    /// The reordered triangles that leaves index. Each leaf starts at a multiple of four; the
+    /// slots between leaves are padding (never hit, `prim` `u32::MAX`).
     pub fn triangles(&self) -> &[Tri] {
         &self.tris
     }

@@ -1,6 +1,6 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
-use super::tri::{Best, RayPre};
+use super::tri::{Best, RayPre, Tri4};
 use super::{
     fmax, fmin, ray_is_bad, write_hit, Bvh, Counters, Node4, RayBox, EMPTY_CHILD, LEAF_BIT, SLACK,
 };
@@ -103,6 +103,38 @@ pub(crate) fn push_children(
     }
 }
 
+/// The packs of leaf slot `child` holding `count` triangles.
+#[inline(always)]
+fn leaf_packs(bvh: &Bvh, child: u32, count: u32) -> &[Tri4] {
+    let p0 = ((child & !LEAF_BIT) / 4) as usize;
+    let np = count.div_ceil(4) as usize;
+    bvh.packs.get(p0..p0 + np).unwrap_or(&[])
+}
+
+/// Tests the triangles of leaf slot `child` against one ray, improving `best`.
+#[inline(always)]
+pub(crate) fn leaf_closest(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, best: &mut Best) {
+    let first = child & !LEAF_BIT;
+    for (k, pk) in leaf_packs(bvh, child, count).iter().enumerate() {
+        let h = pre.intersect4(pk, best.t);
+        let mut m = h.mask;
+        while m != 0 {
+            let l = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let idx = first + 4 * k as u32 + l as u32;
+            best.offer((h.t[l], h.u[l], h.v[l]), pk.prim[l], idx);
+        }
+    }
+}
+
+/// True if a triangle of leaf slot `child` lies in `(tnear, tfar]` of the ray.
+#[inline(always)]
+pub(crate) fn leaf_any(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, tfar: f32) -> bool {
+    leaf_packs(bvh, child, count)
+        .iter()
+        .any(|pk| pre.intersect4(pk, tfar).mask != 0)
+}
+
 /// Closest-hit traversal of the subtree `start` for one prepared ray, improving `best`.
 #[inline]
 pub(crate) fn closest_from<const COUNT: bool>(
@@ -123,16 +155,10 @@ pub(crate) fn closest_from<const COUNT: bool>(
             continue;
         }
         if e.child & LEAF_BIT != 0 {
-            let first = (e.child & !LEAF_BIT) as usize;
-            let tris = bvh.tris.get(first..first + e.count as usize).unwrap_or(&[]);
             if COUNT {
-                c.triangles_tested += tris.len() as u64;
+                c.triangles_tested += e.count as u64;
             }
-            for (k, tri) in tris.iter().enumerate() {
-                if let Some(h) = pre.intersect(tri) {
-                    best.offer(h, tri.prim, (first + k) as u32);
-                }
-            }
+            leaf_closest(bvh, pre, e.child, e.count, best);
         } else if let Some(n) = bvh.nodes.get(e.child as usize) {
             if COUNT {
                 c.nodes_visited += 1;
@@ -161,17 +187,11 @@ pub(crate) fn any_from<const COUNT: bool>(
         sp -= 1;
         let e = stack[sp];
         if e.child & LEAF_BIT != 0 {
-            let first = (e.child & !LEAF_BIT) as usize;
-            let tris = bvh.tris.get(first..first + e.count as usize).unwrap_or(&[]);
-            for tri in tris {
-                if COUNT {
-                    c.triangles_tested += 1;
-                }
-                if let Some(h) = pre.intersect(tri) {
-                    if Best::within(h, tfar) {
-                        return true;
-                    }
-                }
+            if COUNT {
+                c.triangles_tested += e.count as u64;
+            }
+            if leaf_any(bvh, pre, e.child, e.count, tfar) {
+                return true;
             }
         } else if let Some(n) = bvh.nodes.get(e.child as usize) {
             if COUNT {

@@ -26,6 +26,44 @@ impl Tri {
     }
 }
 
+/// Four triangles of a leaf in structure-of-arrays form, `v[vertex][axis][lane]`, tested
+/// against one ray in one pass of straight-line lane loops. Unused lanes hold NaN vertices
+/// (never hit) and `prim` `u32::MAX`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(16))]
+pub(crate) struct Tri4 {
+    pub v: [[[f32; 4]; 3]; 3],
+    pub prim: [u32; 4],
+}
+
+impl Tri4 {
+    /// Packs up to four triangles (the rest of the lanes are padding).
+    pub fn pack(tris: &[Tri]) -> Tri4 {
+        let mut p = Tri4 {
+            v: [[[f32::NAN; 4]; 3]; 3],
+            prim: [u32::MAX; 4],
+        };
+        for (l, t) in tris.iter().take(4).enumerate() {
+            for a in 0..3 {
+                p.v[0][a][l] = t.v0[a];
+                p.v[1][a][l] = t.v1[a];
+                p.v[2][a][l] = t.v2[a];
+            }
+            p.prim[l] = t.prim;
+        }
+        p
+    }
+}
+
+/// Lane results of [`RayPre::intersect4`]: bit `l` of `mask` set for a hit in lane `l`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Hit4 {
+    pub mask: u32,
+    pub t: [f32; 4],
+    pub u: [f32; 4],
+    pub v: [f32; 4],
+}
+
 #[inline(always)]
 pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -82,56 +120,88 @@ impl RayPre {
         }
     }
 
-    /// Watertight intersection. Returns `(t, u, v)` for a hit with `t > tnear` (the caller
-    /// checks the upper end and breaks ties); `u` weights vertex 1, `v` vertex 2.
-    /// The answer depends only on the ray and the triangle, never on the traversal state, so
-    /// every traversal order gives bit-identical results.
+    /// Watertight intersection with the four lanes of `p` at once: bit `l` of the mask is
+    /// set for a hit in lane `l` with `t` in `(tnear, tmax]`, with `t`, `u` (weight of
+    /// vertex 1) and `v` (vertex 2) in the lane arrays. The 2D edge functions are recomputed in
+    /// double precision in a lane where one of them is exactly zero. The answer depends only
+    /// on the ray and the triangle, never on the traversal state or the lane, so every
+    /// traversal order gives bit-identical results.
     #[inline(always)]
-    pub fn intersect(&self, tri: &Tri) -> Option<(f32, f32, f32)> {
-        let (kx, ky, kz) = (
-            self.kx as usize % 3,
-            self.ky as usize % 3,
-            self.kz as usize % 3,
-        );
-        let a = sub(tri.v0, self.org);
-        let b = sub(tri.v1, self.org);
-        let c = sub(tri.v2, self.org);
-        let ax = a[kx] - self.sx * a[kz];
-        let ay = a[ky] - self.sy * a[kz];
-        let bx = b[kx] - self.sx * b[kz];
-        let by = b[ky] - self.sy * b[kz];
-        let cx = c[kx] - self.sx * c[kz];
-        let cy = c[ky] - self.sy * c[kz];
-        let mut u = cx * by - cy * bx;
-        let mut v = ax * cy - ay * cx;
-        let mut w = bx * ay - by * ax;
-        if u == 0.0 || v == 0.0 || w == 0.0 {
-            // Exact-edge case: recompute the 2D cross products in double precision.
-            let (ax, ay, bx, by, cx, cy) = (
-                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
-            );
-            u = (cx * by - cy * bx) as f32;
-            v = (ax * cy - ay * cx) as f32;
-            w = (bx * ay - by * ax) as f32;
+    pub fn intersect4(&self, p: &Tri4, tmax: f32) -> Hit4 {
+        let (kx, ky, kz) = (self.kx as usize, self.ky as usize, self.kz as usize);
+        let (ox, oy, oz) = (self.org[kx], self.org[ky], self.org[kz]);
+        let (sx, sy, sz) = (self.sx, self.sy, self.sz);
+        let [p0, p1, p2] = &p.v;
+        let (a_x, a_y, a_z) = (&p0[kx], &p0[ky], &p0[kz]);
+        let (b_x, b_y, b_z) = (&p1[kx], &p1[ky], &p1[kz]);
+        let (c_x, c_y, c_z) = (&p2[kx], &p2[ky], &p2[kz]);
+        let mut ax = [0f32; 4];
+        let mut ay = [0f32; 4];
+        let mut bx = [0f32; 4];
+        let mut by = [0f32; 4];
+        let mut cx = [0f32; 4];
+        let mut cy = [0f32; 4];
+        let mut u = [0f32; 4];
+        let mut v = [0f32; 4];
+        let mut w = [0f32; 4];
+        let mut zero = false;
+        for l in 0..4 {
+            let az = a_z[l] - oz;
+            let bz = b_z[l] - oz;
+            let cz = c_z[l] - oz;
+            ax[l] = (a_x[l] - ox) - sx * az;
+            ay[l] = (a_y[l] - oy) - sy * az;
+            bx[l] = (b_x[l] - ox) - sx * bz;
+            by[l] = (b_y[l] - oy) - sy * bz;
+            cx[l] = (c_x[l] - ox) - sx * cz;
+            cy[l] = (c_y[l] - oy) - sy * cz;
+            u[l] = cx[l] * by[l] - cy[l] * bx[l];
+            v[l] = ax[l] * cy[l] - ay[l] * cx[l];
+            w[l] = bx[l] * ay[l] - by[l] * ax[l];
+            zero |= (u[l] == 0.0) | (v[l] == 0.0) | (w[l] == 0.0);
         }
-        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-            return None;
+        if zero {
+            for l in 0..4 {
+                if u[l] == 0.0 || v[l] == 0.0 || w[l] == 0.0 {
+                    // Exact-edge case: the 2D cross products in double precision.
+                    let (ax, ay, bx, by, cx, cy) = (
+                        ax[l] as f64,
+                        ay[l] as f64,
+                        bx[l] as f64,
+                        by[l] as f64,
+                        cx[l] as f64,
+                        cy[l] as f64,
+                    );
+                    u[l] = (cx * by - cy * bx) as f32;
+                    v[l] = (ax * cy - ay * cx) as f32;
+                    w[l] = (bx * ay - by * ax) as f32;
+                }
+            }
         }
-        let det = u + v + w;
-        if det == 0.0 {
-            return None;
+        let mut h = Hit4 {
+            mask: 0,
+            t: [0f32; 4],
+            u: [0f32; 4],
+            v: [0f32; 4],
+        };
+        for l in 0..4 {
+            let (ul, vl, wl) = (u[l], v[l], w[l]);
+            let neg = (ul < 0.0) | (vl < 0.0) | (wl < 0.0);
+            let pos = (ul > 0.0) | (vl > 0.0) | (wl > 0.0);
+            let det = ul + vl + wl;
+            let az = sz * (a_z[l] - oz);
+            let bz = sz * (b_z[l] - oz);
+            let cz = sz * (c_z[l] - oz);
+            let t_scaled = ul * az + vl * bz + wl * cz;
+            let rcp = 1.0 / det;
+            let t = t_scaled * rcp;
+            let ok = !(neg & pos) & (det != 0.0) & (t > self.tnear) & (t <= tmax);
+            h.mask |= (ok as u32) << l;
+            h.t[l] = t;
+            h.u[l] = vl * rcp;
+            h.v[l] = wl * rcp;
         }
-        let az = self.sz * a[kz];
-        let bz = self.sz * b[kz];
-        let cz = self.sz * c[kz];
-        let t_scaled = u * az + v * bz + w * cz;
-        let rcp = 1.0 / det;
-        let t = t_scaled * rcp;
-        // `!(t > tnear)` also rejects NaN.
-        if !(t > self.tnear) {
-            return None;
-        }
-        Some((t, v * rcp, w * rcp))
+        h
     }
 }
 
@@ -171,11 +241,5 @@ impl Best {
             self.u = u;
             self.v = v;
         }
-    }
-
-    /// Any-hit acceptance: the hit lies within `(tnear, tfar]`.
-    #[inline(always)]
-    pub fn within(hit: (f32, f32, f32), tfar: f32) -> bool {
-        hit.0 <= tfar
     }
 }
