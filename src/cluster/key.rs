@@ -136,18 +136,19 @@ impl KeyBuilder {
     /// directions land in cell 0.
     #[inline]
     pub fn dir_cell(&self, d: Vec3) -> u32 {
+        // Branch-free face selection: random directions would mispredict an if-chain on
+        // every ray. The major axis picks the face; the two others are the face coordinates.
+        let c = [d.x, d.y, d.z, d.x, d.y];
         let a = d.abs();
-        // Major axis picks the face; the two others are the face coordinates in [-1, 1].
-        let (face, u, v, m) = if a.x >= a.y && a.x >= a.z {
-            (if d.x >= 0.0 { 0 } else { 1 }, d.y, d.z, a.x)
-        } else if a.y >= a.z {
-            (if d.y >= 0.0 { 2 } else { 3 }, d.z, d.x, a.y)
-        } else {
-            (if d.z >= 0.0 { 4 } else { 5 }, d.x, d.y, a.z)
-        };
+        let x_major = usize::from((a.x >= a.y) & (a.x >= a.z));
+        let axis = (1 - x_major) * (1 + usize::from(a.y < a.z));
+        let major = c[axis];
+        let m = major.abs();
         if !(m > 0.0) || !m.is_finite() {
             return 0;
         }
+        let face = 2 * axis as u32 + u32::from(major < 0.0);
+        let (u, v) = (c[axis + 1], c[axis + 2]);
         // Equal-angle warp: atan(u/m) in [-pi/4, pi/4] -> [0, 1), with a cheap polynomial
         // atan (max error 0.004 rad, far below any useful epsilon).
         let n = self.n_dir as f32;
