@@ -3,7 +3,8 @@
 //! ```text
 //! cargo run --release --example bvh_agree -- agree     # ~1M rays over 4 scenes vs Embree
 //! cargo run --release --example bvh_agree -- perf [N] [SCENE] [--no-threads]
-//!     # build numbers, then Mrays/s on N bounce rays, Embree and BVH runs interleaved
+//!     # build numbers, then Mrays/s on N bounce rays, Embree and BVH runs interleaved;
+//!     # BVH_FALLBACK=k sets the cluster traversal's single-ray fallback threshold
 //! ```
 //! Scenes are unzipped from `../shared/scenes` into `target/bvh-scenes`. The generated scene
 //! is the conference room with five bunnies in it (about 1.05M triangles).
@@ -345,6 +346,15 @@ fn trace(
 /// Build numbers, then Mrays/s of Embree and the BVH on the scenes whose name contains
 /// `only` (all if empty), one thread and (when `threads`) all threads, then counters.
 fn perf(n: usize, only: &str, threads: bool) {
+    // Cluster tuning from the environment, for experiments.
+    let mut params = ClusterParams::default();
+    if let Some(f) = std::env::var("BVH_FALLBACK")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        params.fallback = f;
+    }
+    println!("cluster params {params:?}");
     let dev = Device::new().expect("embree");
     let conf = scene("conference.zip", "conference.obj");
     let bunny = scene("bunny.zip", "bunny.obj");
@@ -388,7 +398,8 @@ fn perf(n: usize, only: &str, threads: bool) {
         shuffle(&mut rays, 8);
         let emb = EmbreeBackend::new(&dev, m, EmbreeMode::Single).expect("embree");
         let be_single = BvhBackend::from_bvh(bvh.clone(), BvhMode::Single);
-        let be_cluster = BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster);
+        let be_cluster =
+            BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster).with_cluster_params(params);
         let mut sorted = rays.clone();
         let cl = clusters(&mut sorted, &b, 8, 5, 128, 1024);
         let avg = sorted.len() as f64 / cl.len() as f64;
@@ -454,7 +465,7 @@ fn perf(n: usize, only: &str, threads: bool) {
         let mut ws = sorted.clone();
         let mut cc = Counters::default();
         for &(s, e) in &cl {
-            bvh.intersect_cluster::<true>(&mut ws[s..e], &ClusterParams::default(), &mut cc);
+            bvh.intersect_cluster::<true>(&mut ws[s..e], &params, &mut cc);
         }
         let pr = |c: &Counters| {
             format!(

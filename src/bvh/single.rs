@@ -11,9 +11,10 @@ use crate::ray::{Ray, RayHit};
 pub(crate) const STACK: usize = 320;
 
 /// Entry and exit distances of `r` into the four child boxes of `n`, clipped to
-/// `[tnear, tfar]` (exit widened by [`SLACK`]). A child is hit when `entry <= exit`.
+/// `[tnear, tfar]` (exit widened by [`SLACK`]), and the mask of the non-empty children hit
+/// (`entry <= exit`).
 #[inline(always)]
-pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], [bool; 4]) {
+pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], u32) {
     let (nx, fx) = if r.neg[0] {
         (&n.max_x, &n.min_x)
     } else {
@@ -31,6 +32,7 @@ pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], [bo
     };
     let mut tn = [0f32; 4];
     let mut hit = [false; 4];
+    let mut full = [false; 4];
     for i in 0..4 {
         let x0 = (nx[i] - r.org[0]) * r.inv[0];
         let y0 = (ny[i] - r.org[1]) * r.inv[1];
@@ -44,8 +46,13 @@ pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], [bo
         let t1 = fmin(fmin(x1, fmin(y1, fmin(z1, f32::INFINITY))) * SLACK, tfar);
         tn[i] = t0;
         hit[i] = t0 <= t1;
+        full[i] = n.child[i] != EMPTY_CHILD;
     }
-    (tn, hit)
+    let mut m = 0;
+    for i in 0..4 {
+        m |= ((hit[i] & full[i]) as u32) << i;
+    }
+    (tn, m)
 }
 
 /// A traversal stack, allocated once per stream call and reused for every ray.
@@ -64,26 +71,54 @@ pub(crate) struct Entry {
     pub t: f32,
 }
 
-/// Pushes the hit children of `n` onto the stack, farthest first (so the nearest pops next).
+/// The stack entry of child slot `i` of `n`.
 #[inline(always)]
-pub(crate) fn push_children(
+fn entry(n: &Node4, tn: &[f32; 4], i: usize) -> Entry {
+    Entry {
+        child: n.child[i],
+        count: n.count[i],
+        t: tn[i],
+    }
+}
+
+#[inline(always)]
+fn push(stack: &mut Stack, sp: &mut usize, e: Entry) {
+    if let Some(x) = stack.get_mut(*sp) {
+        *x = e;
+        *sp += 1;
+    }
+}
+
+/// The children of `n` in `mask` (entry distances `tn`): returns the nearest and pushes the
+/// others onto the stack farthest first (so the next nearest pops next). `mask` is non-zero.
+#[inline(always)]
+pub(crate) fn order_children(
     n: &Node4,
     tn: &[f32; 4],
-    hit: &[bool; 4],
+    mask: u32,
     stack: &mut Stack,
     sp: &mut usize,
-) {
+) -> Entry {
+    let i0 = mask.trailing_zeros() as usize & 3;
+    let m1 = mask & mask.wrapping_sub(1);
+    if m1 == 0 {
+        return entry(n, tn, i0);
+    }
+    let i1 = m1.trailing_zeros() as usize & 3;
+    let m2 = m1 & (m1 - 1);
+    if m2 == 0 {
+        let (a, b) = if tn[i1] < tn[i0] { (i1, i0) } else { (i0, i1) };
+        push(stack, sp, entry(n, tn, b));
+        return entry(n, tn, a);
+    }
     let mut e = [Entry::default(); 4];
     let mut k = 0;
-    for i in 0..4 {
-        if hit[i] && n.child[i] != EMPTY_CHILD {
-            e[k] = Entry {
-                child: n.child[i],
-                count: n.count[i],
-                t: tn[i],
-            };
-            k += 1;
-        }
+    let mut m = mask;
+    while m != 0 {
+        let i = m.trailing_zeros() as usize & 3;
+        m &= m - 1;
+        e[k & 3] = entry(n, tn, i);
+        k += 1;
     }
     // Insertion sort by decreasing entry distance.
     for i in 1..k {
@@ -95,12 +130,10 @@ pub(crate) fn push_children(
         }
         e[j] = x;
     }
-    for x in &e[..k] {
-        if *sp < STACK {
-            stack[*sp] = *x;
-            *sp += 1;
-        }
+    for x in &e[..k - 1] {
+        push(stack, sp, *x);
     }
+    e[k - 1]
 }
 
 /// The packs of leaf slot `child` holding `count` triangles.
@@ -146,26 +179,36 @@ pub(crate) fn closest_from<const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) {
-    stack[0] = start;
-    let mut sp = 1;
-    while sp > 0 {
-        sp -= 1;
-        let e = stack[sp];
-        if e.t > best.t {
-            continue;
-        }
-        if e.child & LEAF_BIT != 0 {
+    let mut sp = 0;
+    let mut cur = start;
+    loop {
+        if cur.child & LEAF_BIT != 0 {
             if COUNT {
-                c.triangles_tested += e.count as u64;
+                c.triangles_tested += cur.count as u64;
             }
-            leaf_closest(bvh, pre, e.child, e.count, best);
-        } else if let Some(n) = bvh.nodes.get(e.child as usize) {
+            leaf_closest(bvh, pre, cur.child, cur.count, best);
+        } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
             if COUNT {
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, hit) = node_distances(n, rb, best.t);
-            push_children(n, &tn, &hit, stack, &mut sp);
+            let (tn, m) = node_distances(n, rb, best.t);
+            if m != 0 {
+                cur = order_children(n, &tn, m, stack, &mut sp);
+                continue;
+            }
+        }
+        // Pop the nearest entry not beyond the closest hit.
+        loop {
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            let e = stack[sp];
+            if e.t <= best.t {
+                cur = e;
+                break;
+            }
         }
     }
 }
@@ -181,28 +224,33 @@ pub(crate) fn any_from<const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) -> bool {
-    stack[0] = start;
-    let mut sp = 1;
-    while sp > 0 {
-        sp -= 1;
-        let e = stack[sp];
-        if e.child & LEAF_BIT != 0 {
+    let mut sp = 0;
+    let mut cur = start;
+    loop {
+        if cur.child & LEAF_BIT != 0 {
             if COUNT {
-                c.triangles_tested += e.count as u64;
+                c.triangles_tested += cur.count as u64;
             }
-            if leaf_any(bvh, pre, e.child, e.count, tfar) {
+            if leaf_any(bvh, pre, cur.child, cur.count, tfar) {
                 return true;
             }
-        } else if let Some(n) = bvh.nodes.get(e.child as usize) {
+        } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
             if COUNT {
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, hit) = node_distances(n, rb, tfar);
-            push_children(n, &tn, &hit, stack, &mut sp);
+            let (tn, m) = node_distances(n, rb, tfar);
+            if m != 0 {
+                cur = order_children(n, &tn, m, stack, &mut sp);
+                continue;
+            }
         }
+        if sp == 0 {
+            return false;
+        }
+        sp -= 1;
+        cur = stack[sp];
     }
-    false
 }
 
 pub(crate) const ROOT: Entry = Entry {
