@@ -21,8 +21,11 @@ fn loads_with_the_exact_count_and_is_deterministic() {
             base: None,
         })
         .unwrap();
-        let a = dir.join(format!("a{n}.obj"));
-        let b = dir.join(format!("b{n}.obj"));
+        // Same file name in two directories: the OBJ names its MTL, so names must match.
+        std::fs::create_dir_all(dir.join("a")).unwrap();
+        std::fs::create_dir_all(dir.join("b")).unwrap();
+        let a = dir.join("a").join(format!("g{n}.obj"));
+        let b = dir.join("b").join(format!("g{n}.obj"));
         write_scene(&g, &a).unwrap();
         write_scene(
             &generate(&GenParams {
