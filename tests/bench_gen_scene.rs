@@ -51,11 +51,12 @@ fn loads_with_the_exact_count_and_is_deterministic() {
         base: None,
     })
     .unwrap();
-    let p = dir.join("c.obj");
+    std::fs::create_dir_all(dir.join("c")).unwrap();
+    let p = dir.join("c").join("g23456.obj");
     write_scene(&other, &p).unwrap();
     assert_ne!(
         std::fs::read(&p).unwrap(),
-        std::fs::read(dir.join("a23456.obj")).unwrap()
+        std::fs::read(dir.join("a").join("g23456.obj")).unwrap()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
