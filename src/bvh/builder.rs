@@ -12,6 +12,9 @@ pub(crate) const MAX_LEAF: usize = 8;
 pub(crate) const C_TRAV: f32 = 2.0;
 /// SAH cost of one triangle test.
 pub(crate) const C_TRI: f32 = 1.0;
+/// Cost of testing a leaf's pack of four triangles (one four-lane pass, like a node test),
+/// used for the leaf-or-split decision.
+const C_PACK: f32 = 2.0;
 /// Below this depth splits are SAH; deeper ones are object-median splits, which bounds the
 /// tree depth (and so the traversal stacks) for any input.
 const SAH_DEPTH: u32 = 40;
@@ -333,7 +336,8 @@ fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb) -> Option<SahChoice> {
         return None;
     }
     let area = bb.surface_area();
-    let leaf_cost = C_TRI * n as f32;
+    // Leaves are tested four triangles at a time: a leaf costs per pack of four.
+    let leaf_cost = C_PACK * n.div_ceil(4) as f32;
     let split_cost = if area > 0.0 {
         C_TRAV + C_TRI * best.0 / area
     } else {
