@@ -479,6 +479,33 @@ fn perf(n: usize, only: &str, threads: bool) {
     }
 }
 
+/// Only the BVH's single-ray traversal of the bounce rays of the conference room, `reps`
+/// times: a target for a profiler.
+fn prof(n: usize, reps: usize, cluster: bool) {
+    let conf = scene("conference.zip", "conference.obj");
+    let bvh = Bvh::build(&conf);
+    let mut rays = bounce_rays(&bvh, &conf, conf.bounds().center(), n, 7);
+    shuffle(&mut rays, 8);
+    let cl = if cluster {
+        clusters(&mut rays, &conf.bounds(), 8, 5, 128, 1024)
+    } else {
+        Vec::new()
+    };
+    let be = BvhBackend::from_bvh(bvh, BvhMode::Cluster);
+    let mut w = rays.clone();
+    let kind = if cluster {
+        StreamKind::Cluster
+    } else {
+        StreamKind::Unordered
+    };
+    let t = time(|| {
+        for _ in 0..reps {
+            trace(&be, &mut w, &rays, &cl, kind, false);
+        }
+    });
+    println!("{:.2} Mrays/s", mrays(n * reps, t));
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     match args.get(1).map(String::as_str) {
@@ -493,6 +520,13 @@ fn main() {
                 .unwrap_or(""),
             !args.iter().any(|a| a == "--no-threads"),
         ),
-        _ => eprintln!("usage: bvh_agree agree | perf [N] [SCENE] [--no-threads]"),
+        Some("prof") => prof(
+            args.get(2).and_then(|s| s.parse().ok()).unwrap_or(500_000),
+            args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5),
+            args.iter().any(|a| a == "--cluster"),
+        ),
+        _ => eprintln!(
+            "usage: bvh_agree agree | perf [N] [SCENE] [--no-threads] | prof [N] [REPS] [--cluster]"
+        ),
     }
 }
