@@ -123,7 +123,7 @@ impl RenderSettings {
 pub const PATH_BYTES: u64 = (std::mem::size_of::<Path>()
     + 2 * std::mem::size_of::<Ray>()
     + std::mem::size_of::<RayHit>()
-    + std::mem::size_of::<ShadeOut>()
+    + std::mem::size_of::<Path>()
     + std::mem::size_of::<ShadowRay>()
     + std::mem::size_of::<Ray>()
     + 4 * 16) as u64;
@@ -172,16 +172,9 @@ impl RenderStats {
     }
 }
 
-/// State of one path sample.
-#[derive(Clone, Copy, Debug)]
-struct Path {
-    pixel: u32,
-    sample: u32,
-    throughput: Vec3,
-    /// Solid-angle pdf of the BSDF sample that made the current ray; 0 = delta or camera.
-    prev_pdf: f32,
-    v1_specular: bool,
-    specular_after_v1: bool,
+/// What one path sample has gathered: its light, by layer, and its first-hit AOVs.
+#[derive(Clone, Copy, Debug, Default)]
+struct Accum {
     beauty: Vec3,
     layers: [Vec3; 4],
     albedo: Vec3,
@@ -189,7 +182,7 @@ struct Path {
     depth: f32,
 }
 
-impl Path {
+impl Accum {
     #[inline]
     fn add(&mut self, c: Vec3, layer: Layer) {
         self.beauty += c;
@@ -197,23 +190,21 @@ impl Path {
     }
 }
 
-/// What shading one hit produced.
-#[derive(Clone, Copy, Debug, Default)]
-struct ShadeOut {
-    emitted: Vec3,
-    emitted_layer: u8,
-    aov: Option<(Vec3, Vec3, f32)>,
-    next: Option<NextRay>,
-    shadow: Option<ShadowRay>,
-}
-
+/// State of one path sample in flight. Paths travel *with their rays*: when a depth's rays are
+/// ordered, the path states are permuted the same way, so shading reads rays and states
+/// sequentially in every order.
 #[derive(Clone, Copy, Debug)]
-struct NextRay {
-    ray: Ray,
+struct Path {
+    /// Index of the sample within the pass (pixel-major, sample-minor).
+    item: u32,
+    pixel: u32,
+    sample: u32,
     throughput: Vec3,
-    pdf: f32,
+    /// Solid-angle pdf of the BSDF sample that made the current ray; 0 = delta or camera.
+    prev_pdf: f32,
     v1_specular: bool,
     specular_after_v1: bool,
+    accum: Accum,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -221,6 +212,7 @@ struct ShadowRay {
     ray: Ray,
     contribution: Vec3,
     layer: Layer,
+    /// Slot of the path (in this depth's order) the contribution belongs to.
     path: u32,
 }
 
@@ -228,18 +220,12 @@ struct ShadowRay {
 #[derive(Default)]
 struct Buffers {
     stream: Vec<RayHit>,
-    outs: Vec<ShadeOut>,
+    paths: Vec<Path>,
     shadows: Vec<ShadowRay>,
     shadow_stream: Vec<Ray>,
-}
-
-fn layer_from(i: u8) -> Layer {
-    match i {
-        1 => Layer::Specular,
-        2 => Layer::Indirect,
-        3 => Layer::Caustics,
-        _ => Layer::Direct,
-    }
+    shadow_free: Vec<bool>,
+    outs: Vec<(Option<Ray>, Option<ShadowRay>)>,
+    next_rays: Vec<Ray>,
 }
 
 /// Scene data the stages read.
@@ -296,7 +282,9 @@ fn render_pass(
 ) {
     let s = ctx.settings;
     let spp = s.spp as u64;
-    let (mut paths, mut active): (Vec<Path>, Vec<Ray>) = (first..last)
+    // Depth 0: camera rays for every (pixel, sample) of the pass; `rays[i]` belongs to
+    // `paths[i]`.
+    let (mut paths, mut rays): (Vec<Path>, Vec<Ray>) = (first..last)
         .into_par_iter()
         .map(|item| {
             let pixel = (item / spp) as u32;
@@ -305,44 +293,42 @@ fn render_pass(
             let (x, y) = (pixel % s.width, pixel / s.width);
             let dir = camera.direction(x, y, rng.get(0, dim::PIXEL_X), rng.get(0, dim::PIXEL_Y));
             let path = Path {
+                item: (item - first) as u32,
                 pixel,
                 sample,
                 throughput: Vec3::ONE,
                 prev_pdf: 0.0,
                 v1_specular: false,
                 specular_after_v1: false,
-                beauty: Vec3::ZERO,
-                layers: [Vec3::ZERO; 4],
-                albedo: Vec3::ZERO,
-                normal: Vec3::ZERO,
-                depth: 0.0,
+                accum: Accum::default(),
             };
-            let ray = Ray::new(
-                camera.origin(),
-                dir,
-                0.0,
-                f32::INFINITY,
-                (item - first) as u32,
-            );
-            (path, ray)
+            (path, Ray::new(camera.origin(), dir, 0.0, f32::INFINITY, 0))
         })
         .unzip();
+    let mut results: Vec<Accum> = vec![Accum::default(); (last - first) as usize];
 
     let bounds = ctx.scene.mesh.bounds();
-    let mut buffers = Buffers::default();
+    let mut buf = Buffers::default();
     let mut depth = 0u32;
-    while !active.is_empty() {
+    while !rays.is_empty() {
         if stats.depths.len() <= depth as usize {
             stats.depths.push(DepthStats::default());
         }
         let mut ds = std::mem::take(&mut stats.depths[depth as usize]);
         let salt = (s.seed as u64) << 32 | depth as u64;
 
-        // (2) order the stored rays, building records directly in slot order.
+        // (2) order the stored rays; build their records and move their paths into slot order.
         let t0 = Instant::now();
-        let ordering = order_stream(&active, s, &bounds, salt, &mut buffers.stream);
+        let ordering = order_stream(&rays, s, &bounds, salt, &mut buf.stream);
+        buf.paths.clear();
+        buf.paths.par_extend(
+            (0..paths.len())
+                .into_par_iter()
+                .map(|slot| paths[ordering.source(slot)]),
+        );
+        std::mem::swap(&mut paths, &mut buf.paths);
         ds.order_s += t0.elapsed().as_secs_f64();
-        ds.rays += active.len() as u64;
+        ds.rays += rays.len() as u64;
         ds.clusters += ordering.clusters.len() as u64;
         ds.max_cluster = ds.max_cluster.max(ordering.stats.max_cluster as u64);
 
@@ -350,86 +336,91 @@ fn render_pass(
         let t1 = Instant::now();
         trace_closest(
             backend,
-            &mut buffers.stream,
+            &mut buf.stream,
             &ordering.clusters,
             s.order,
             depth == 0,
         );
         ds.trace_s += t1.elapsed().as_secs_f64();
 
-        // (1, next depth) shade the hits in slot order, storing the new rays. Results are
-        // applied per path, so the slot order never changes what a path accumulates.
+        // (1, next depth) shade every hit in slot order, storing the next rays untraced.
         let t2 = Instant::now();
-        buffers.outs.clear();
-        buffers.outs.par_extend(
-            buffers
-                .stream
-                .par_iter()
-                .map(|rh| shade(ctx, &paths[rh.ray.id as usize], rh, depth)),
+        buf.outs.clear();
+        buf.outs.par_extend(
+            paths
+                .par_iter_mut()
+                .zip(buf.stream.par_iter())
+                .map(|(p, rh)| shade(ctx, p, rh, depth)),
         );
-        let mut next: Vec<Ray> = Vec::with_capacity(active.len());
-        buffers.shadows.clear();
-        for (rh, out) in buffers.stream.iter().zip(&buffers.outs) {
-            let id = rh.ray.id;
-            let p = &mut paths[id as usize];
-            p.add(out.emitted, layer_from(out.emitted_layer));
-            if let Some((a, n, d)) = out.aov {
-                p.albedo = a;
-                p.normal = n;
-                p.depth = d;
-            }
-            if let Some(mut sh) = out.shadow {
-                sh.path = id;
-                buffers.shadows.push(sh);
-            }
-            if let Some(nx) = out.next {
-                p.throughput = nx.throughput;
-                p.prev_pdf = nx.pdf;
-                p.v1_specular = nx.v1_specular;
-                p.specular_after_v1 = nx.specular_after_v1;
-                let mut r = nx.ray;
-                r.id = id;
-                next.push(r);
-            }
-        }
+        let outs = &buf.outs;
+        buf.shadows.clear();
+        buf.shadows
+            .extend(outs.iter().enumerate().filter_map(|(slot, o)| {
+                o.1.map(|sh| ShadowRay {
+                    path: slot as u32,
+                    ..sh
+                })
+            }));
         ds.shade_s += t2.elapsed().as_secs_f64();
 
-        // Shadow rays of this depth: ordered and traced the same way.
-        if !buffers.shadows.is_empty() {
+        // Shadow rays of this depth: ordered and traced the same way, then credited to their
+        // paths in path order.
+        if !buf.shadows.is_empty() {
             let (order_s, trace_s) = trace_shadows(
                 backend,
-                &buffers.shadows,
+                &buf.shadows,
                 s,
                 &bounds,
                 salt ^ 0x5bd1e995,
-                &mut buffers.shadow_stream,
+                &mut buf.shadow_stream,
             );
             ds.order_s += order_s;
             ds.trace_s += trace_s;
-            ds.shadow_rays += buffers.shadows.len() as u64;
-            for r in &buffers.shadow_stream {
-                if !r.is_occluded() {
-                    let sh = &buffers.shadows[r.id as usize];
-                    paths[sh.path as usize].add(sh.contribution, sh.layer);
+            ds.shadow_rays += buf.shadows.len() as u64;
+            buf.shadow_free.clear();
+            buf.shadow_free.resize(buf.shadows.len(), false);
+            for r in &buf.shadow_stream {
+                buf.shadow_free[r.id as usize] = !r.is_occluded();
+            }
+            for (sh, &free) in buf.shadows.iter().zip(&buf.shadow_free) {
+                if free {
+                    paths[sh.path as usize].accum.add(sh.contribution, sh.layer);
                 }
             }
         }
+
+        // Keep the paths that continue (with their next ray, same order); finished paths
+        // hand in what they gathered.
+        let t3 = Instant::now();
+        buf.next_rays.clear();
+        buf.paths.clear();
+        for (p, (next, _)) in paths.iter().zip(&buf.outs) {
+            match next {
+                Some(r) => {
+                    buf.next_rays.push(*r);
+                    buf.paths.push(*p);
+                }
+                None => results[p.item as usize] = p.accum,
+            }
+        }
+        std::mem::swap(&mut paths, &mut buf.paths);
+        std::mem::swap(&mut rays, &mut buf.next_rays);
+        ds.shade_s += t3.elapsed().as_secs_f64();
         stats.depths[depth as usize] = ds;
-        active = next;
         depth += 1;
     }
 
-    // Paths are in (pixel, sample) order: adding them in order keeps sums deterministic.
-    for p in &paths {
-        let i = p.pixel as usize;
-        film.beauty[i] += p.beauty;
+    // Results are in (pixel, sample) order: adding them in order keeps sums deterministic.
+    let pixel_of = |item: usize| ((first + item as u64) / spp) as usize;
+    for (item, r) in results.iter().enumerate() {
+        let i = pixel_of(item);
+        film.beauty[i] += r.beauty;
         for l in 0..4 {
-            film.layers[l][i] += p.layers[l];
+            film.layers[l][i] += r.layers[l];
         }
-        film.albedo[i] += p.albedo;
-        film.normal[i] += p.normal;
-        film.depth[i] += p.depth;
-        let _ = p.sample;
+        film.albedo[i] += r.albedo;
+        film.normal[i] += r.normal;
+        film.depth[i] += r.depth;
     }
 }
 
@@ -525,20 +516,18 @@ fn power2(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Shades one traced ray of path `path` at `depth` (its hit is path vertex `depth + 1`).
-fn shade(ctx: &Ctx, path: &Path, rh: &RayHit, depth: u32) -> ShadeOut {
+/// Shades one traced ray of `path` at `depth` (its hit is path vertex `depth + 1`): adds
+/// what the ray found to the path and returns the continuation ray and the shadow ray it
+/// spawns, untraced.
+fn shade(ctx: &Ctx, path: &mut Path, rh: &RayHit, depth: u32) -> (Option<Ray>, Option<ShadowRay>) {
     let scene = ctx.scene;
     let s = ctx.settings;
-    let mut out = ShadeOut::default();
     let tp = path.throughput;
-    let arrive = |k: u32| Layer::classify(k, path.v1_specular, path.specular_after_v1) as u8;
+    let arrive = |p: &Path, k: u32| Layer::classify(k, p.v1_specular, p.specular_after_v1);
     if !rh.is_hit() {
-        out.emitted = tp * scene.environment;
-        out.emitted_layer = arrive(depth);
-        if depth == 0 {
-            out.aov = Some((Vec3::ZERO, Vec3::ZERO, 0.0));
-        }
-        return out;
+        let layer = arrive(path, depth);
+        path.accum.add(tp * scene.environment, layer);
+        return (None, None);
     }
     let t = rh.hit.prim_id as usize;
     let mat = &scene.materials[scene.mesh.material_ids[t] as usize];
@@ -565,23 +554,25 @@ fn shade(ctx: &Ctx, path: &Path, rh: &RayHit, depth: u32) -> ShadeOut {
             let light_pdf = ctx.lights.pdf_area(t as u32) * dist * dist / n_wind.dot(wo);
             power2(path.prev_pdf, light_pdf)
         };
-        out.emitted = tp * mat.emission * w;
-        out.emitted_layer = arrive(depth);
+        let layer = arrive(path, depth);
+        path.accum.add(tp * mat.emission * w, layer);
     }
     if depth == 0 {
-        let albedo = match mat.kind {
+        path.accum.albedo = match mat.kind {
             MaterialKind::Diffuse | MaterialKind::Glossy => mat.diffuse,
             MaterialKind::Mirror => mat.specular,
             MaterialKind::Dielectric => mat.transmission,
         };
-        out.aov = Some((albedo, ns, rh.ray.tfar * dir_len));
+        path.accum.normal = ns;
+        path.accum.depth = rh.ray.tfar * dir_len;
     }
     let k = depth + 1;
     if k > s.max_depth {
-        return out;
+        return (None, None);
     }
     let rng = PathRng::new(s.seed, path.pixel, path.sample);
     // Next-event estimation towards an emitter (non-delta materials only).
+    let mut shadow = None;
     if !mat.is_specular() {
         if let Some(ls) = ctx.lights.sample(
             scene,
@@ -600,10 +591,10 @@ fn shade(ctx: &Ctx, path: &Path, rh: &RayHit, depth: u32) -> ShadeOut {
                     let w = power2(light_pdf, bsdf_pdf);
                     let org = offset_origin(p, ng);
                     let target = offset_origin(ls.point, ls.normal);
-                    out.shadow = Some(ShadowRay {
+                    shadow = Some(ShadowRay {
                         ray: Ray::new(org, target - org, 0.0, 1.0 - 1e-4, 0),
                         contribution: tp * f * ls.radiance * (w / light_pdf),
-                        layer: layer_from(arrive(k)),
+                        layer: arrive(path, k),
                         path: 0,
                     });
                 }
@@ -621,31 +612,27 @@ fn shade(ctx: &Ctx, path: &Path, rh: &RayHit, depth: u32) -> ShadeOut {
         rng.get(k, dim::BSDF_U),
         rng.get(k, dim::BSDF_V),
     ) else {
-        return out;
+        return (None, shadow);
     };
     let mut throughput = tp * bs.value;
     if k >= s.rr_depth {
         let q = throughput.max_element().min(0.95);
         if !(rng.get(k, dim::ROULETTE) < q) {
-            return out;
+            return (None, shadow);
         }
         throughput /= q;
     }
     if !(throughput.max_element() > 0.0) || !throughput.is_finite() {
-        return out;
+        return (None, shadow);
     }
-    let (v1_specular, specular_after_v1) = if depth == 0 {
-        (bs.specular, false)
+    if depth == 0 {
+        path.v1_specular = bs.specular;
     } else {
-        (path.v1_specular, path.specular_after_v1 || bs.specular)
-    };
+        path.specular_after_v1 |= bs.specular;
+    }
+    path.throughput = throughput;
+    path.prev_pdf = bs.pdf;
     let side = if bs.wi.dot(ng) > 0.0 { ng } else { -ng };
-    out.next = Some(NextRay {
-        ray: Ray::new(offset_origin(p, side), bs.wi, 0.0, f32::INFINITY, 0),
-        throughput,
-        pdf: bs.pdf,
-        v1_specular,
-        specular_after_v1,
-    });
-    out
+    let next = Ray::new(offset_origin(p, side), bs.wi, 0.0, f32::INFINITY, 0);
+    (Some(next), shadow)
 }
