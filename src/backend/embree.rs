@@ -10,8 +10,9 @@ use crate::scene::Mesh;
 /// How the Embree backend submits a stream (`--embree-mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum EmbreeMode {
-    /// The measured-fastest choice per stream kind: coherent stream for camera rays,
-    /// a plain `rtcIntersect1` loop for clusters and unordered rays (see the README numbers).
+    /// The measured-fastest choice per stream kind (README, "Embree modes"): coherent stream
+    /// for camera rays (1.7x `rtcIntersect1`), incoherent stream per cluster (1.2x), a plain
+    /// `rtcIntersect1` loop for unordered rays.
     #[default]
     Auto,
     /// `rtcIntersect1M` / `rtcOccluded1M` with the coherent flag.
@@ -48,7 +49,8 @@ impl EmbreeMode {
     fn resolve(self, kind: StreamKind) -> EmbreeMode {
         match (self, kind) {
             (EmbreeMode::Auto, StreamKind::Primary) => EmbreeMode::CoherentStream,
-            (EmbreeMode::Auto, _) => EmbreeMode::Single,
+            (EmbreeMode::Auto, StreamKind::Cluster) => EmbreeMode::IncoherentStream,
+            (EmbreeMode::Auto, StreamKind::Unordered) => EmbreeMode::Single,
             (m, _) => m,
         }
     }
