@@ -1,0 +1,45 @@
+//! The `mtl_sidecar` fuzz target's checks, shared with `tests/fuzz_regressions.rs` (which
+//! includes this file by path, so it must depend on nothing but `clustray`).
+
+use clustray::scene::{Sidecar, SidecarError};
+use std::path::Path;
+
+/// Parses `text` as the sidecar `fuzz.toml`; panics unless an `Ok` holds only values the loader
+/// accepts (finite camera vectors, fov in (0, 180), finite non-negative environment, non-zero
+/// sizes) and an `Err` names the file and a line inside the text.
+pub fn run(text: &str) {
+    match Sidecar::parse(text, Path::new("fuzz.toml")) {
+        Ok(sc) => {
+            if let Some(c) = &sc.camera {
+                for v in [c.position, c.target, c.up].into_iter().flatten() {
+                    assert!(v.iter().all(|x| x.is_finite()), "camera vector {v:?}");
+                }
+                if let Some(f) = c.fov {
+                    assert!(f > 0.0 && f < 180.0, "fov {f}");
+                }
+            }
+            if let Some(e) = sc.environment {
+                assert!(
+                    e.iter().all(|x| x.is_finite() && *x >= 0.0),
+                    "environment {e:?}"
+                );
+            }
+            assert_ne!(sc.width, Some(0), "width 0 accepted");
+            assert_ne!(sc.height, Some(0), "height 0 accepted");
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with("fuzz.toml"),
+                "message does not name the file: {msg}"
+            );
+            if let SidecarError::Parse { line: Some(l), .. } = e {
+                let lines = text.split('\n').count();
+                assert!(
+                    l >= 1 && l <= lines,
+                    "line {l} outside the {lines}-line text"
+                );
+            }
+        }
+    }
+}
