@@ -377,30 +377,39 @@ fn render_pass(
             ds.order_s += order_s;
             ds.trace_s += trace_s;
             ds.shadow_rays += buf.shadows.len() as u64;
+            // `Ray::id` of a traced shadow ray is its path's slot.
             buf.shadow_free.clear();
-            buf.shadow_free.resize(buf.shadows.len(), false);
+            buf.shadow_free.resize(paths.len(), false);
             for r in &buf.shadow_stream {
                 buf.shadow_free[r.id as usize] = !r.is_occluded();
             }
-            for (sh, &free) in buf.shadows.iter().zip(&buf.shadow_free) {
-                if free {
-                    paths[sh.path as usize].accum.add(sh.contribution, sh.layer);
-                }
-            }
+            paths
+                .par_iter_mut()
+                .zip(buf.outs.par_iter())
+                .zip(buf.shadow_free.par_iter())
+                .for_each(|((p, (_, sh)), &free)| {
+                    if let (Some(sh), true) = (sh, free) {
+                        p.accum.add(sh.contribution, sh.layer);
+                    }
+                });
         }
 
         // Keep the paths that continue (with their next ray, same order); finished paths
         // hand in what they gathered.
         let t3 = Instant::now();
         buf.next_rays.clear();
+        buf.next_rays
+            .par_extend(buf.outs.par_iter().filter_map(|(next, _)| *next));
         buf.paths.clear();
+        buf.paths.par_extend(
+            paths
+                .par_iter()
+                .zip(buf.outs.par_iter())
+                .filter_map(|(p, (next, _))| next.map(|_| *p)),
+        );
         for (p, (next, _)) in paths.iter().zip(&buf.outs) {
-            match next {
-                Some(r) => {
-                    buf.next_rays.push(*r);
-                    buf.paths.push(*p);
-                }
-                None => results[p.item as usize] = p.accum,
+            if next.is_none() {
+                results[p.item as usize] = p.accum;
             }
         }
         std::mem::swap(&mut paths, &mut buf.paths);
@@ -474,8 +483,8 @@ pub fn trace_closest(
         });
 }
 
-/// Orders and traces shadow rays into `stream` (slot order; `Ray::id` = index into
-/// `shadows`); returns the seconds spent ordering and tracing.
+/// Orders and traces shadow rays into `stream` (slot order; `Ray::id` = the slot of the path
+/// the ray belongs to); returns the seconds spent ordering and tracing.
 fn trace_shadows(
     backend: &dyn Backend,
     shadows: &[ShadowRay],
@@ -492,7 +501,7 @@ fn trace_shadows(
     stream.par_extend((0..shadows.len()).into_par_iter().map(|slot| {
         let src = ordering.source(slot);
         let mut r = shadows[src].ray;
-        r.id = src as u32;
+        r.id = shadows[src].path;
         r
     }));
     let order_s = t0.elapsed().as_secs_f64();
