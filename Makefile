@@ -27,6 +27,6 @@ render: deps
 test: deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings
+	$(CARGO) test --doc
 	if $(CARGO) nextest --version >/dev/null 2>&1; then \
 	  $(CARGO) nextest run --no-fail-fast; else $(CARGO) test --no-fail-fast; fi
-	$(CARGO) test --doc

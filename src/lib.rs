@@ -13,9 +13,9 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod backend;
-pub mod capi;
 pub mod bench;
 pub mod bvh;
+pub mod capi;
 pub mod cluster;
 pub mod embree;
 pub mod image_io;

@@ -146,13 +146,12 @@ fn cornell_with_sphere(kind: MaterialKind) -> (Scene, Vec3, f32) {
         .filter(|&t| {
             let [a, b, c] = scene.mesh.triangle(t);
             let centroid = (a + b + c) / 3.0;
-            // blocks are away from the walls, below y = 331
-            let on_wall = centroid.x < 1.0
+            // Keep the walls, floor and ceiling; the blocks stand away from them.
+            centroid.x < 1.0
                 || centroid.x > 549.0
                 || centroid.z > 558.0
                 || centroid.y < 1.0
-                || centroid.y > 548.0;
-            on_wall
+                || centroid.y > 548.0
         })
         .collect();
     scene.mesh.indices = keep.iter().map(|&t| scene.mesh.indices[t]).collect();

@@ -32,9 +32,7 @@ fn rejected_configurations_are_errors_with_embrees_code() {
 
 #[test]
 fn nul_in_configuration_is_an_invalid_argument() {
-    let err = Device::with_config("threads=1\0verbose=1")
-        .err()
-        .expect("a NUL byte must be rejected");
+    let err = Device::with_config("threads=1\0verbose=1").expect_err("a NUL byte must be rejected");
     assert_eq!(err.code, "RTC_ERROR_INVALID_ARGUMENT");
     assert!(err.message.contains("NUL"), "{err}");
 }

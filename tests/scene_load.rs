@@ -954,3 +954,27 @@ fn bundled_cornell_box_loads_strictly_without_warnings() {
     assert!(!s.emissive_triangles().is_empty());
     assert!(s.mesh.triangle_count() >= 30);
 }
+
+#[test]
+fn mtllib_pointing_at_a_device_is_a_warning_not_a_hang() {
+    // Found while fuzzing: `mtllib /dev/zero` used to read until memory ran out.
+    let dir = std::env::temp_dir().join(format!("clustray-devzero-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let obj = dir.join("a.obj");
+    std::fs::write(
+        &obj,
+        "mtllib /dev/zero\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    )
+    .unwrap();
+    let scene = clustray::scene::load_obj(&obj, &clustray::scene::LoadOptions::default()).unwrap();
+    assert_eq!(scene.mesh.triangle_count(), 1);
+    assert!(
+        scene
+            .warnings
+            .iter()
+            .any(|w| w.contains("/dev/zero") && w.contains("not a regular file")),
+        "{:?}",
+        scene.warnings
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

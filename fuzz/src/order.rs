@@ -11,7 +11,7 @@ use glam::Vec3;
 ///   8 the bits above `bits` in the last digit still order the pairs;
 /// - `cut_clusters` (order.rs) merges runs shorter than `min_cluster` up to `2 * min - 2`
 ///   rays, more than `max_cluster` when `min_cluster > max_cluster / 2 + 1`.
-pub const MASK_KNOWN_BUGS: bool = true;
+pub const MASK_KNOWN_BUGS: bool = false;
 
 /// The largest cluster [`check_orders`] accepts.
 pub fn allowed_max(params: &ClusterParams) -> u32 {

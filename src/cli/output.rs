@@ -36,8 +36,11 @@ pub fn write_outputs(film: &Film, png: &Path, exr: Option<&Path>) -> Result<(), 
         all.push(ExrLayer::rgb("albedo", &albedo));
         all.push(ExrLayer::xyz("normal", &normal));
         all.push(ExrLayer::z("depth", &depth));
-        write_exr(path, film.width, film.height, &all)
-            .map_err(|e| CliError::failed(e.to_string()))?;
+        if let Err(e) = write_exr(path, film.width, film.height, &all) {
+            // All or nothing: do not leave the PNG of a render whose EXR failed.
+            let _ = std::fs::remove_file(png);
+            return Err(CliError::failed(e.to_string()));
+        }
     }
     Ok(())
 }

@@ -115,7 +115,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             angle_deg: a.cluster_angle,
             cells: a.cluster_cells,
             max_cluster: a.max_cluster,
-            ..ClusterParams::default()
+            // Small clusters are merged up to 16 rays, never past the maximum.
+            min_cluster: ClusterParams::default().min_cluster.min(a.max_cluster),
         },
         seed: a.seed,
         max_paths: a.max_paths,

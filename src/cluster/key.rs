@@ -88,6 +88,20 @@ pub fn morton3(x: u32, y: u32, z: u32) -> u32 {
 }
 
 /// Computes cluster keys for rays of one stream.
+///
+/// Rays from the same place in nearly the same direction share a key; opposite directions
+/// never do:
+/// ```
+/// use clustray::cluster::{ClusterParams, KeyBuilder};
+/// use clustray::scene::Aabb;
+/// use glam::Vec3;
+/// let bounds = Aabb { min: Vec3::ZERO, max: Vec3::splat(10.0) };
+/// let kb = KeyBuilder::new(&ClusterParams { angle_deg: 10.0, cells: 8, ..Default::default() }, &bounds, 1000);
+/// let p = Vec3::new(1.0, 2.0, 3.0);
+/// let d = Vec3::new(0.1, 0.2, 1.0).normalize();
+/// assert_eq!(kb.key(p, d), kb.key(p + Vec3::splat(0.01), (d + Vec3::splat(0.001)).normalize()));
+/// assert_ne!(kb.key(p, d), kb.key(p, -d));
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct KeyBuilder {
     n_dir: u32,

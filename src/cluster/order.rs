@@ -8,6 +8,14 @@ use rayon::prelude::*;
 use std::str::FromStr;
 
 /// The order in which a stored stream is traced (`--order`).
+///
+/// ```
+/// use clustray::cluster::Order;
+/// let o: Order = "clustered".parse().unwrap();
+/// assert_eq!(o, Order::Clustered);
+/// assert_eq!(o.as_str(), "clustered");
+/// assert!("sideways".parse::<Order>().unwrap_err().contains("sideways"));
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Order {
     /// As spawned: pixel order.
@@ -259,6 +267,10 @@ fn cut_clusters<T>(
                 s += l;
             }
         } else {
+            // Merge with the pending small clusters, but never beyond `max`.
+            if pending.is_some_and(|p| p.len as usize + len > max) {
+                out.extend(pending.take());
+            }
             let p = pending.get_or_insert(Cluster {
                 start: i as u32,
                 len: 0,
@@ -320,6 +332,22 @@ mod tests {
                 assert!(is_permutation(p));
             }
         }
+    }
+
+    #[test]
+    fn merged_clusters_respect_the_maximum() {
+        // Found by the ray_order fuzz target: 9 rays along +x and 9 along -x with
+        // min = max = 10 were merged into one cluster of 18.
+        let params = ClusterParams {
+            min_cluster: 10,
+            max_cluster: 10,
+            ..ClusterParams::default()
+        };
+        let o = Ordering::compute(Order::Clustered, &params, &Aabb::EMPTY, 18, 0, |i| {
+            (Vec3::ZERO, if i < 9 { Vec3::X } else { -Vec3::X })
+        });
+        assert!(o.clusters.iter().all(|c| c.len <= 10), "{:?}", o.clusters);
+        assert_eq!(o.clusters.iter().map(|c| c.len).sum::<u32>(), 18);
     }
 
     #[test]

@@ -41,7 +41,11 @@ where
         if shift >= 64 {
             break;
         }
-        let digit = |t: &T| ((key(t) >> shift) as usize) & (BUCKETS - 1);
+        // The last pass may cover fewer than DIGIT_BITS bits: bits above `lo + bits` must not
+        // take part in the order.
+        let width = (bits - pass * DIGIT_BITS).min(DIGIT_BITS);
+        let mask = (1usize << width) - 1;
+        let digit = |t: &T| ((key(t) >> shift) as usize) & mask;
         let counts: Vec<[usize; BUCKETS]> = src
             .par_chunks(chunk)
             .map(|c| {
@@ -106,6 +110,14 @@ mod tests {
         expect.sort_by_key(|p| p.0); // stable
         radix_sort_pairs(&mut pairs, 13);
         assert_eq!(pairs, expect);
+    }
+
+    #[test]
+    fn bits_above_the_limit_are_ignored() {
+        // Found by the ray_order fuzz target: 128 has bit 7 set, outside a 7-bit sort.
+        let mut v = vec![(128u64, 0u32), (0, 1)];
+        radix_sort_pairs(&mut v, 7);
+        assert_eq!(v, vec![(128, 0), (0, 1)]);
     }
 
     #[test]

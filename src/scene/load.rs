@@ -111,6 +111,32 @@ impl SceneError {
     }
 }
 
+/// Largest material library read (a real MTL is kilobytes; this stops `mtllib /dev/zero`).
+const MAX_MTL_BYTES: u64 = 64 << 20;
+
+/// Reads an MTL file: only regular files, at most [`MAX_MTL_BYTES`].
+fn read_material_library(path: &Path) -> std::io::Result<Vec<u8>> {
+    use std::io::{Error, ErrorKind, Read};
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    if meta.len() > MAX_MTL_BYTES {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!(
+                "{} bytes, more than the {MAX_MTL_BYTES}-byte limit",
+                meta.len()
+            ),
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    std::fs::File::open(path)?
+        .take(MAX_MTL_BYTES)
+        .read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
 /// The triangle limit for `opts` (never above `u32::MAX`: indices are 32-bit).
 pub fn triangle_limit(opts: &LoadOptions) -> u64 {
     opts.max_triangles
@@ -144,7 +170,7 @@ fn load_mtllibs(
         }
         let mut text = String::new();
         for file in mtllib_files(&dir, arg) {
-            match std::fs::read(&file) {
+            match read_material_library(&file) {
                 Err(e) => warnings.push(format!(
                     "{}: cannot read material library ({e}; mtllib at {}:{line}); its materials are default grey",
                     file.display(),
