@@ -1,4 +1,5 @@
 //! The `clustray` command-line renderer and benchmark driver.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 mod cli;
 
