@@ -44,11 +44,13 @@ fn cpp_host_builds_with_warnings_as_errors_and_passes() {
     assert!(out.contains("rendered 8x8"), "{out}");
 
     // The check can fail: a host that never releases its scene leaks clustray memory.
+    // Depending on the build, valgrind files the leaked scene's blocks as "definitely" or
+    // "possibly" lost (interior pointers into Rust allocations); either is a detected leak.
     let leaky = std::process::Command::new("valgrind")
         .args([
             "--error-exitcode=1",
             "--leak-check=full",
-            "--errors-for-leak-kinds=definite",
+            "--errors-for-leak-kinds=definite,possible",
             "-q",
         ])
         .arg(&exe)
@@ -59,7 +61,8 @@ fn cpp_host_builds_with_warnings_as_errors_and_passes() {
         .expect("valgrind runs");
     let report = String::from_utf8_lossy(&leaky.stderr);
     assert!(
-        !leaky.status.success() && report.contains("definitely lost"),
+        !leaky.status.success()
+            && (report.contains("definitely lost") || report.contains("possibly lost")),
         "valgrind missed a leaked scene: {report}"
     );
 }
