@@ -57,16 +57,15 @@ impl ClusterParams {
         ((90.0 / self.angle_deg).ceil() as u32).clamp(1, 1024)
     }
 
-    /// Origin grid resolution for a stream of `rays` rays: the explicit value, or about one
-    /// origin cell per 4096 rays per direction cell (so clusters are big enough to share work),
-    /// clamped to [1, 128].
+    /// Origin grid resolution for a stream of `rays` rays: the explicit value, or about 64 rays
+    /// per origin cell before the direction split, clamped to [4, 128] (measured on a 2M
+    /// triangle scene: 16 to 64 cells per axis all gave 1.35-1.40x over random order; 2 gave
+    /// 1.19x).
     pub fn origin_cells_for(&self, rays: usize) -> u32 {
         if self.cells > 0 {
             return self.cells;
         }
-        let dir_cells = 6 * self.dir_cells_per_face().pow(2) as usize;
-        let per_cell = (rays / dir_cells.max(1)) as f64 / 256.0;
-        (per_cell.cbrt().ceil() as u32).clamp(1, 128)
+        ((rays as f64 / 64.0).cbrt().ceil() as u32).clamp(4, 128)
     }
 }
 
@@ -185,10 +184,11 @@ impl KeyBuilder {
         morton3(q(c.x), q(c.y), q(c.z))
     }
 
-    /// The packed key: direction cell in the high bits, origin Morton code in the low bits.
+    /// The packed key: origin Morton code in the high bits, direction cell in the low bits.
     #[inline]
     pub fn key(&self, org: Vec3, dir: Vec3) -> u64 {
-        ((self.dir_cell(dir) as u64) << self.origin_bits) | self.origin_cell(org) as u64
+        let dir_bits = self.key_bits() - self.origin_bits;
+        ((self.origin_cell(org) as u64) << dir_bits) | self.dir_cell(dir) as u64
     }
 }
 

@@ -6,11 +6,15 @@
 //!   `atan`), with `n = ceil(90° / epsilon)`; so a cell spans about epsilon degrees each way
 //!   (the user's `--cluster-angle`);
 //! - **origin cell**: a uniform `g x g x g` grid over the scene bounds (`--cluster-cells g`, or
-//!   derived from the scene size), numbered along a Morton (Z-order) curve so cells adjacent in
-//!   the key are adjacent in space.
+//!   derived from the ray count: about 64 rays per cell), numbered along a Morton (Z-order)
+//!   curve so cells adjacent in the key are adjacent in space.
 //!
-//! The key is direction-major: consecutive clusters point the same way from neighbouring
-//! regions, which is what lets tiny clusters be merged with their Morton neighbours.
+//! The key is origin-major: consecutive clusters start in the same region (then in Morton-
+//! neighbouring regions) and differ in direction, so the nodes and triangles around their
+//! origins stay in cache from one cluster to the next, and tiny clusters merge with their
+//! neighbours. Measured on a 2M-triangle scene (Embree `rtcIntersect1`, 1 thread, tracing
+//! only): direction-major keys gave 1.19x over random order, origin-major 1.32x (1.40x with
+//! 16-64 origin cells per axis).
 //! Ordering is a parallel LSD radix sort on the packed key (only its significant bits), stable,
 //! so ties keep generation order and the result is independent of thread count.
 
