@@ -20,8 +20,7 @@ deps:
 
 # Renders the bundled Cornell box to cornell.png.
 render: deps
-	$(CARGO) build --release
-	./target/release/clustray render scenes/cornell-box.obj --spp 64 --out cornell.png --exr cornell.exr
+	$(CARGO) run --release --bin clustray -- render scenes/cornell-box.obj --spp 64 --out cornell.png --exr cornell.exr
 
 # Runs the whole test suite: formatting, lints, unit + integration tests, doctests.
 test: deps
