@@ -83,8 +83,9 @@ impl Rng {
     }
 }
 
-/// Icosphere: 20 * 4^level triangles on the unit sphere.
-fn icosphere(level: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+/// Icosphere: 20 * 4^level triangles on the unit sphere, wound counter-clockwise seen from
+/// outside (winding normals point outward).
+pub fn icosphere(level: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut v: Vec<Vec3> = [
         (-1.0, t, 0.0),
