@@ -2,7 +2,7 @@
 //! once and stored.
 //!
 //! Camera rays (one per pixel, jittered) are traced; at every primary hit the renderer's own
-//! building blocks ([`bsdf::sample`], [`Lights::sample`], [`offset_origin`], [`PathRng`]) make
+//! building blocks ([`bsdf::sample`], [`next_event`], [`offset_origin`], [`PathRng`]) make
 //! the first bounce's continuation ray and its next-event shadow ray; the continuation rays are
 //! traced and the second bounce's rays are made the same way. A scene without emitters gets
 //! shadow rays towards a fixed sun direction instead (occlusion to infinity). The four streams
@@ -12,7 +12,7 @@ use crate::backend::{Backend, StreamKind};
 use crate::ray::{Ray, RayHit};
 use crate::render::bsdf;
 use crate::render::camera::Camera;
-use crate::render::light::{winding_normal, Lights};
+use crate::render::light::{next_event, winding_normal, Lights};
 use crate::render::offset::offset_origin;
 use crate::render::sampler::{dim, PathRng};
 use crate::scene::Scene;
@@ -236,24 +236,11 @@ fn scatter(
                     pixel,
                 ));
             }
-        } else if let Some(ls) = lights.sample(
-            scene,
-            rng.get(k, dim::LIGHT_PICK),
-            rng.get(k, dim::LIGHT_U),
-            rng.get(k, dim::LIGHT_V),
-        ) {
-            let d = ls.point - p;
-            let dist2 = d.length_squared();
-            let wi = d / dist2.sqrt();
-            let cos_l = -wi.dot(ls.normal);
-            if cos_l > 0.0 && wi.dot(ng) > 0.0 && dist2 > 0.0 {
-                let (f, _) = bsdf::eval(mat, wo, wi, ns);
-                if f.max_element() > 0.0 {
-                    let org = offset_origin(p, ng);
-                    let target = offset_origin(ls.point, ls.normal);
-                    shadow = Some(Ray::new(org, target - org, 0.0, 1.0 - 1e-4, pixel));
-                }
-            }
+        } else if let Some(ne) = next_event(scene, lights, mat, p, wo, ns, ng, &rng, k) {
+            shadow = Some(Ray {
+                id: pixel,
+                ..ne.ray
+            });
         }
     }
     let next = bsdf::sample(

@@ -1,6 +1,10 @@
 //! Emissive triangles as area lights, sampled in proportion to power (area x max emission).
 
-use crate::scene::Scene;
+use super::bsdf;
+use super::offset::offset_origin;
+use super::sampler::{dim, PathRng};
+use crate::ray::Ray;
+use crate::scene::{Material, Scene};
 use glam::Vec3;
 
 /// A point sampled on an emitter, seen from a shading point.
@@ -105,4 +109,69 @@ impl Lights {
             pdf_area: self.pdf_area[i],
         })
     }
+}
+
+/// A next-event estimation sample: the untraced shadow ray towards a point on an emitter and
+/// what its contribution needs.
+#[derive(Clone, Copy, Debug)]
+pub struct NextEvent {
+    /// Shadow ray from the offset shading point to the offset emitter point (`tfar` just short
+    /// of 1, direction unnormalised).
+    pub ray: Ray,
+    /// BSDF times cosine towards the emitter.
+    pub f: Vec3,
+    /// Solid-angle pdf the BSDF would have sampled that direction with.
+    pub bsdf_pdf: f32,
+    /// Solid-angle pdf of the light sample.
+    pub light_pdf: f32,
+    /// Radiance the emitter sends towards the shading point.
+    pub radiance: Vec3,
+}
+
+/// Samples an emitter point for shading point `p` (vertex `k` of the path with random stream
+/// `rng`; `ng` geometric and `ns` shading normal on `wo`'s side). `None` for delta materials,
+/// back-facing or blocked-by-geometry configurations and zero BSDF. Shared by the renderer and
+/// the benchmark workload so both spawn the same shadow rays.
+#[allow(clippy::too_many_arguments)]
+pub fn next_event(
+    scene: &Scene,
+    lights: &Lights,
+    mat: &Material,
+    p: Vec3,
+    wo: Vec3,
+    ns: Vec3,
+    ng: Vec3,
+    rng: &PathRng,
+    k: u32,
+) -> Option<NextEvent> {
+    if mat.is_specular() {
+        return None;
+    }
+    let ls = lights.sample(
+        scene,
+        rng.get(k, dim::LIGHT_PICK),
+        rng.get(k, dim::LIGHT_U),
+        rng.get(k, dim::LIGHT_V),
+    )?;
+    let d = ls.point - p;
+    let dist2 = d.length_squared();
+    let wi = d / dist2.sqrt();
+    let cos_l = -wi.dot(ls.normal);
+    if !(cos_l > 0.0 && wi.dot(ng) > 0.0 && dist2 > 0.0) {
+        return None;
+    }
+    let (f, bsdf_pdf) = bsdf::eval(mat, wo, wi, ns);
+    let light_pdf = ls.pdf_area * dist2 / cos_l;
+    if !(f.max_element() > 0.0 && light_pdf > 0.0 && light_pdf.is_finite()) {
+        return None;
+    }
+    let org = offset_origin(p, ng);
+    let target = offset_origin(ls.point, ls.normal);
+    Some(NextEvent {
+        ray: Ray::new(org, target - org, 0.0, 1.0 - 1e-4, 0),
+        f,
+        bsdf_pdf,
+        light_pdf,
+        radiance: ls.radiance,
+    })
 }

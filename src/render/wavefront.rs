@@ -16,7 +16,7 @@
 use super::bsdf;
 use super::camera::Camera;
 use super::film::{Film, Layer};
-use super::light::{winding_normal, Lights};
+use super::light::{next_event, winding_normal, Lights};
 use super::offset::offset_origin;
 use super::sampler::{dim, PathRng};
 use crate::backend::{Backend, StreamKind};
@@ -581,35 +581,12 @@ fn shade(ctx: &Ctx, path: &mut Path, rh: &RayHit, depth: u32) -> (Option<Ray>, O
     }
     let rng = PathRng::new(s.seed, path.pixel, path.sample);
     // Next-event estimation towards an emitter (non-delta materials only).
-    let mut shadow = None;
-    if !mat.is_specular() {
-        if let Some(ls) = ctx.lights.sample(
-            scene,
-            rng.get(k, dim::LIGHT_PICK),
-            rng.get(k, dim::LIGHT_U),
-            rng.get(k, dim::LIGHT_V),
-        ) {
-            let d = ls.point - p;
-            let dist2 = d.length_squared();
-            let wi = d / dist2.sqrt();
-            let cos_l = -wi.dot(ls.normal);
-            if cos_l > 0.0 && wi.dot(ng) > 0.0 && dist2 > 0.0 {
-                let (f, bsdf_pdf) = bsdf::eval(mat, wo, wi, ns);
-                let light_pdf = ls.pdf_area * dist2 / cos_l;
-                if f.max_element() > 0.0 && light_pdf > 0.0 && light_pdf.is_finite() {
-                    let w = power2(light_pdf, bsdf_pdf);
-                    let org = offset_origin(p, ng);
-                    let target = offset_origin(ls.point, ls.normal);
-                    shadow = Some(ShadowRay {
-                        ray: Ray::new(org, target - org, 0.0, 1.0 - 1e-4, 0),
-                        contribution: tp * f * ls.radiance * (w / light_pdf),
-                        layer: arrive(path, k),
-                        path: 0,
-                    });
-                }
-            }
-        }
-    }
+    let shadow = next_event(scene, ctx.lights, mat, p, wo, ns, ng, &rng, k).map(|ne| ShadowRay {
+        ray: ne.ray,
+        contribution: tp * ne.f * ne.radiance * (power2(ne.light_pdf, ne.bsdf_pdf) / ne.light_pdf),
+        layer: arrive(path, k),
+        path: 0,
+    });
     // BSDF sample: the continuation ray.
     let Some(bs) = bsdf::sample(
         mat,
