@@ -1,12 +1,12 @@
 //! The depth-by-depth path tracer of the paper.
 //!
 //! One pass holds at most `max_paths` paths (pixel-major, sample-minor). Per depth:
-//! 1. [`order_stream`]: key and order the stored rays (generation / random / clustered) and
+//! 1. `order_stream`: key and order the stored rays (generation / random / clustered) and
 //!    build the ray records directly in slot order;
 //! 2. [`trace_closest`]: trace them cluster by cluster, clusters in parallel;
-//! 3. [`shade`]: shade every hit and *store* the next rays (BSDF continuation and next-event
+//! 3. `shade`: shade every hit and *store* the next rays (BSDF continuation and next-event
 //!    shadow rays) without tracing them;
-//! 4. order and trace the shadow rays the same way ([`trace_shadows`]), and repeat with the
+//! 4. order and trace the shadow rays the same way (`trace_shadows`), and repeat with the
 //!    continuation rays until every path has ended (max depth, Russian roulette).
 //!
 //! Payload travels by index (`Ray::id` = path index), so the order of tracing never changes a

@@ -43,7 +43,7 @@ pub struct LoadOptions {
     /// the module docs for what counts as bad.
     pub lenient: bool,
     /// Refuse scenes with more triangles than this. `None`: derived from the memory available
-    /// (`MemAvailable` in `/proc/meminfo` / [`BYTES_PER_TRIANGLE`]).
+    /// (`MemAvailable` in `/proc/meminfo` / `BYTES_PER_TRIANGLE`).
     pub max_triangles: Option<u64>,
 }
 
