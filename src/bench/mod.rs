@@ -2,7 +2,7 @@
 //!
 //! [`Workload::build`] makes the secondary rays a render would trace (two diffuse bounces and
 //! their next-event shadow rays, from the camera's primary hits) and stores them once;
-//! [`run`] orders them (generation / random / clustered, the renderer's own ordering code) and
+//! [`run`](mod@run) orders them (generation / random / clustered, the renderer's own ordering code) and
 //! traces the very same rays with every engine ([`Engine`]: Embree `rtcIntersect1` loop,
 //! incoherent and coherent streams; BVH single-ray and cluster traversal), repetitions
 //! interleaved (A B C A B C ...), and reports medians with min/max in a [`BenchReport`]
