@@ -4,7 +4,10 @@
 //! cargo run --release --example bvh_agree -- agree     # ~1M rays over 4 scenes vs Embree
 //! cargo run --release --example bvh_agree -- perf [N] [SCENE] [--no-threads]
 //!     # build numbers, then Mrays/s on N bounce rays, Embree and BVH runs interleaved;
-//!     # BVH_FALLBACK=k sets the cluster traversal's single-ray fallback threshold
+//!     # BVH_FALLBACK=k sets the cluster traversal's single-ray fallback threshold;
+//!     # PERF_LOOP=embree|single|cluster|single-hot|embree-hot runs one variant ten times
+//!     # (for a profiler; `-hot` traces the first 256 rays over and over, so the nodes and
+//!     # triangles they touch stay in cache: compute cost without memory stalls)
 //! ```
 //! Scenes are unzipped from `../shared/scenes` into `target/bvh-scenes`. The generated scene
 //! is the conference room with five bunnies in it (about 1.05M triangles).
@@ -414,6 +417,29 @@ fn perf(n: usize, only: &str, threads: bool) {
             };
             trace(be, w, r, cl, kind, false)
         };
+        // PERF_LOOP=embree|single|cluster: run only that variant, repeatedly, for a profiler.
+        if let Ok(v) = std::env::var("PERF_LOOP") {
+            let t = Instant::now();
+            for _ in 0..10 {
+                match v.as_str() {
+                    "embree" => t1(&mut w, &emb, &rays, &[]),
+                    "single" => t1(&mut w, &be_single, &rays, &[]),
+                    // The first 256 rays again and again: the data they touch stays cached.
+                    "single-hot" | "embree-hot" => {
+                        let be: &dyn Backend = if v == "embree-hot" { &emb } else { &be_single };
+                        for _ in 0..nr / 256 {
+                            t1(&mut w[..256].to_vec(), be, &rays[..256], &[]);
+                        }
+                    }
+                    _ => t1(&mut w, &be_cluster, &sorted, &cl),
+                }
+            }
+            println!(
+                "  {v}: {:.2} Mrays/s",
+                mrays(10 * nr, t.elapsed().as_secs_f64())
+            );
+            return;
+        }
         let w = std::cell::RefCell::new(&mut w);
         let [e_rand, s_rand, e_sort, s_sort, c_sort] = interleaved(&mut [
             &mut || t1(&mut w.borrow_mut(), &emb, &rays, &[]),

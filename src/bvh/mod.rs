@@ -367,3 +367,24 @@ pub(crate) fn write_hit(bvh: &Bvh, rh: &mut RayHit, best: &tri::Best) {
     rh.hit.geom_id = 0;
     rh.hit.inst_id = crate::ray::INVALID_ID;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{fmax, fmin};
+    use glam::Vec4;
+
+    /// The box and triangle tests rely on `Vec4::min`/`max` treating NaN like `fmin`/`fmax`
+    /// (`minps`/`maxps`: the second operand wins); a glam backend that differs fails here.
+    #[test]
+    fn vec4_min_max_keep_the_nan_rule() {
+        let a = Vec4::new(f32::NAN, 1.0, f32::NAN, -0.0);
+        let b = Vec4::new(2.0, f32::NAN, f32::NAN, 0.0);
+        let (mn, mx) = (a.min(b).to_array(), a.max(b).to_array());
+        let (aa, ba) = (a.to_array(), b.to_array());
+        for l in 0..4 {
+            let (m, x) = (fmin(aa[l], ba[l]), fmax(aa[l], ba[l]));
+            assert_eq!(mn[l].to_bits(), m.to_bits(), "min lane {l}");
+            assert_eq!(mx[l].to_bits(), x.to_bits(), "max lane {l}");
+        }
+    }
+}

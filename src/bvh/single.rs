@@ -1,10 +1,9 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
 use super::tri::{Best, RayPre, Tri4};
-use super::{
-    fmax, fmin, ray_is_bad, write_hit, Bvh, Counters, Node4, RayBox, EMPTY_CHILD, LEAF_BIT, SLACK,
-};
+use super::{ray_is_bad, write_hit, Bvh, Counters, Node4, RayBox, EMPTY_CHILD, LEAF_BIT, SLACK};
 use crate::ray::{Ray, RayHit};
+use glam::Vec4;
 
 /// Traversal stack depth: the build bounds the binary depth to under 70, and a 4-wide node
 /// pushes at most 4 entries per level.
@@ -30,29 +29,31 @@ pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], u32
     } else {
         (&n.min_z, &n.max_z)
     };
-    let mut tn = [0f32; 4];
-    let mut hit = [false; 4];
-    let mut full = [false; 4];
-    for i in 0..4 {
-        let x0 = (nx[i] - r.org[0]) * r.inv[0];
-        let y0 = (ny[i] - r.org[1]) * r.inv[1];
-        let z0 = (nz[i] - r.org[2]) * r.inv[2];
-        let x1 = (fx[i] - r.org[0]) * r.inv[0];
-        let y1 = (fy[i] - r.org[1]) * r.inv[1];
-        let z1 = (fz[i] - r.org[2]) * r.inv[2];
-        // NaN (0 * inf: origin on a slab plane, direction parallel) sits in the first operand
-        // and is ignored.
-        let t0 = fmax(x0, fmax(y0, fmax(z0, r.tnear)));
-        let t1 = fmin(fmin(x1, fmin(y1, fmin(z1, f32::INFINITY))) * SLACK, tfar);
-        tn[i] = t0;
-        hit[i] = t0 <= t1;
-        full[i] = n.child[i] != EMPTY_CHILD;
+    let (ox, oy, oz) = (
+        Vec4::splat(r.org[0]),
+        Vec4::splat(r.org[1]),
+        Vec4::splat(r.org[2]),
+    );
+    let (ix, iy, iz) = (
+        Vec4::splat(r.inv[0]),
+        Vec4::splat(r.inv[1]),
+        Vec4::splat(r.inv[2]),
+    );
+    let x0 = (Vec4::from_array(*nx) - ox) * ix;
+    let y0 = (Vec4::from_array(*ny) - oy) * iy;
+    let z0 = (Vec4::from_array(*nz) - oz) * iz;
+    let x1 = (Vec4::from_array(*fx) - ox) * ix;
+    let y1 = (Vec4::from_array(*fy) - oy) * iy;
+    let z1 = (Vec4::from_array(*fz) - oz) * iz;
+    // `max`/`min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane, direction
+    // parallel) sits in the first operand and is ignored.
+    let t0 = x0.max(y0.max(z0.max(Vec4::splat(r.tnear))));
+    let t1 = (x1.min(y1.min(z1.min(Vec4::INFINITY))) * Vec4::splat(SLACK)).min(Vec4::splat(tfar));
+    let mut full = 0;
+    for (i, &c) in n.child.iter().enumerate() {
+        full |= ((c != EMPTY_CHILD) as u32) << i;
     }
-    let mut m = 0;
-    for i in 0..4 {
-        m |= ((hit[i] & full[i]) as u32) << i;
-    }
-    (tn, m)
+    (t0.to_array(), t0.cmple(t1).bitmask() & full)
 }
 
 /// A traversal stack, allocated once per stream call and reused for every ray.

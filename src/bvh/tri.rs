@@ -1,5 +1,7 @@
 //! Precomputed triangles and the watertight ray/triangle test (Woop, Benthin, Wald 2013).
 
+use glam::Vec4;
+
 /// One triangle of the reordered leaf array: the three vertices in the mesh's order and the
 /// triangle's index in the mesh (`prim_id`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -128,80 +130,83 @@ impl RayPre {
     /// traversal order gives bit-identical results.
     #[inline(always)]
     pub fn intersect4(&self, p: &Tri4, tmax: f32) -> Hit4 {
+        // Explicit four-lane code (glam's `Vec4` is an SSE register on x86-64): the compiler's
+        // own vectorisation of the lane loops mixed scalar and vector code here.
         let (kx, ky, kz) = (self.kx as usize, self.ky as usize, self.kz as usize);
-        let (ox, oy, oz) = (self.org[kx], self.org[ky], self.org[kz]);
-        let (sx, sy, sz) = (self.sx, self.sy, self.sz);
+        let (ox, oy, oz) = (
+            Vec4::splat(self.org[kx]),
+            Vec4::splat(self.org[ky]),
+            Vec4::splat(self.org[kz]),
+        );
+        let (sx, sy, sz) = (
+            Vec4::splat(self.sx),
+            Vec4::splat(self.sy),
+            Vec4::splat(self.sz),
+        );
         let [p0, p1, p2] = &p.v;
-        let (a_x, a_y, a_z) = (&p0[kx], &p0[ky], &p0[kz]);
-        let (b_x, b_y, b_z) = (&p1[kx], &p1[ky], &p1[kz]);
-        let (c_x, c_y, c_z) = (&p2[kx], &p2[ky], &p2[kz]);
-        let mut ax = [0f32; 4];
-        let mut ay = [0f32; 4];
-        let mut bx = [0f32; 4];
-        let mut by = [0f32; 4];
-        let mut cx = [0f32; 4];
-        let mut cy = [0f32; 4];
-        let mut u = [0f32; 4];
-        let mut v = [0f32; 4];
-        let mut w = [0f32; 4];
-        let mut zero = false;
-        for l in 0..4 {
-            let az = a_z[l] - oz;
-            let bz = b_z[l] - oz;
-            let cz = c_z[l] - oz;
-            ax[l] = (a_x[l] - ox) - sx * az;
-            ay[l] = (a_y[l] - oy) - sy * az;
-            bx[l] = (b_x[l] - ox) - sx * bz;
-            by[l] = (b_y[l] - oy) - sy * bz;
-            cx[l] = (c_x[l] - ox) - sx * cz;
-            cy[l] = (c_y[l] - oy) - sy * cz;
-            u[l] = cx[l] * by[l] - cy[l] * bx[l];
-            v[l] = ax[l] * cy[l] - ay[l] * cx[l];
-            w[l] = bx[l] * ay[l] - by[l] * ax[l];
-            zero |= (u[l] == 0.0) | (v[l] == 0.0) | (w[l] == 0.0);
-        }
-        if zero {
+        let lane = |v: &[[f32; 4]; 3], k: usize| Vec4::from_array(v[k % 3]);
+        let az = lane(p0, kz) - oz;
+        let bz = lane(p1, kz) - oz;
+        let cz = lane(p2, kz) - oz;
+        let ax = (lane(p0, kx) - ox) - sx * az;
+        let ay = (lane(p0, ky) - oy) - sy * az;
+        let bx = (lane(p1, kx) - ox) - sx * bz;
+        let by = (lane(p1, ky) - oy) - sy * bz;
+        let cx = (lane(p2, kx) - ox) - sx * cz;
+        let cy = (lane(p2, ky) - oy) - sy * cz;
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        let zero = u.cmpeq(Vec4::ZERO) | v.cmpeq(Vec4::ZERO) | w.cmpeq(Vec4::ZERO);
+        if zero.any() {
+            // Exact-edge case: the 2D cross products in double precision, in those lanes.
+            let (a_x, a_y, b_x, b_y, c_x, c_y) = (
+                ax.to_array(),
+                ay.to_array(),
+                bx.to_array(),
+                by.to_array(),
+                cx.to_array(),
+                cy.to_array(),
+            );
+            let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
             for l in 0..4 {
-                if u[l] == 0.0 || v[l] == 0.0 || w[l] == 0.0 {
-                    // Exact-edge case: the 2D cross products in double precision.
+                if zero.test(l) {
                     let (ax, ay, bx, by, cx, cy) = (
-                        ax[l] as f64,
-                        ay[l] as f64,
-                        bx[l] as f64,
-                        by[l] as f64,
-                        cx[l] as f64,
-                        cy[l] as f64,
+                        a_x[l] as f64,
+                        a_y[l] as f64,
+                        b_x[l] as f64,
+                        b_y[l] as f64,
+                        c_x[l] as f64,
+                        c_y[l] as f64,
                     );
-                    u[l] = (cx * by - cy * bx) as f32;
-                    v[l] = (ax * cy - ay * cx) as f32;
-                    w[l] = (bx * ay - by * ax) as f32;
+                    ua[l] = (cx * by - cy * bx) as f32;
+                    va[l] = (ax * cy - ay * cx) as f32;
+                    wa[l] = (bx * ay - by * ax) as f32;
                 }
             }
+            (u, v, w) = (
+                Vec4::from_array(ua),
+                Vec4::from_array(va),
+                Vec4::from_array(wa),
+            );
         }
-        let mut h = Hit4 {
-            mask: 0,
-            t: [0f32; 4],
-            u: [0f32; 4],
-            v: [0f32; 4],
-        };
-        for l in 0..4 {
-            let (ul, vl, wl) = (u[l], v[l], w[l]);
-            let neg = (ul < 0.0) | (vl < 0.0) | (wl < 0.0);
-            let pos = (ul > 0.0) | (vl > 0.0) | (wl > 0.0);
-            let det = ul + vl + wl;
-            let az = sz * (a_z[l] - oz);
-            let bz = sz * (b_z[l] - oz);
-            let cz = sz * (c_z[l] - oz);
-            let t_scaled = ul * az + vl * bz + wl * cz;
-            let rcp = 1.0 / det;
-            let t = t_scaled * rcp;
-            let ok = !(neg & pos) & (det != 0.0) & (t > self.tnear) & (t <= tmax);
-            h.mask |= (ok as u32) << l;
-            h.t[l] = t;
-            h.u[l] = vl * rcp;
-            h.v[l] = wl * rcp;
+        // `min`/`max` are `minps`/`maxps` (see `super::fmin`); a NaN lane fails the `t` test.
+        let neg = u.min(v.min(w)).cmplt(Vec4::ZERO);
+        let pos = u.max(v.max(w)).cmpgt(Vec4::ZERO);
+        let det = u + v + w;
+        let t_scaled = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
+        let rcp = Vec4::ONE / det;
+        let t = t_scaled * rcp;
+        let ok = !(neg & pos)
+            & det.cmpne(Vec4::ZERO)
+            & t.cmpgt(Vec4::splat(self.tnear))
+            & t.cmple(Vec4::splat(tmax));
+        Hit4 {
+            mask: ok.bitmask(),
+            t: t.to_array(),
+            u: (v * rcp).to_array(),
+            v: (w * rcp).to_array(),
         }
-        h
     }
 }
 
