@@ -13,10 +13,10 @@ use super::single::{
 };
 use super::tri::{Best, RayPre};
 use super::{
-    fmax, fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, EMPTY_CHILD, LEAF_BIT,
-    SLACK,
+    fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, EMPTY_CHILD, LEAF_BIT, SLACK,
 };
 use crate::ray::{Ray, RayHit};
+use glam::{Mat4, Vec4};
 
 /// Lanes of the box test.
 const W: usize = 8;
@@ -33,6 +33,12 @@ struct CEntry {
 struct Walk {
     pre: Vec<RayPre>,
     rb: Vec<RayBox>,
+    /// Per ray `(org, tnear)` and `(1 / dir, 0)`: two loads and a 4x4 transpose give four
+    /// rays' slab-test operands in SSE lanes (scalar gathers into arrays, read back as
+    /// vectors, stalled on store forwarding). The entry past the last ray is a lane filler
+    /// that never enters a box.
+    org_tnear: Vec<Vec4>,
+    inv: Vec<Vec4>,
     /// Current end of each ray's interval: the closest hit so far, or `-inf` once occluded.
     tfar: Vec<f32>,
     best: Vec<Best>,
@@ -47,7 +53,9 @@ impl Walk {
         Walk {
             pre: Vec::with_capacity(n),
             rb: Vec::with_capacity(n),
-            tfar: Vec::with_capacity(n),
+            org_tnear: Vec::with_capacity(n + 1),
+            inv: Vec::with_capacity(n + 1),
+            tfar: Vec::with_capacity(n + 1),
             best: Vec::new(),
             arena: Vec::with_capacity(4 * n),
             bufs: [
@@ -64,6 +72,10 @@ impl Walk {
     fn push_ray(&mut self, r: &Ray, i: usize) {
         let (pre, rb) = prepare(r);
         self.pre.push(pre);
+        self.org_tnear
+            .push(Vec4::new(rb.org[0], rb.org[1], rb.org[2], rb.tnear));
+        self.inv
+            .push(Vec4::new(rb.inv[0], rb.inv[1], rb.inv[2], 0.0));
         self.rb.push(rb);
         self.tfar.push(r.tfar);
         if !ray_is_bad(r) {
@@ -80,6 +92,10 @@ impl Walk {
         if self.arena.is_empty() {
             return;
         }
+        // The lane filler: `tfar = -inf` fails every box.
+        self.org_tnear.push(Vec4::ZERO);
+        self.inv.push(Vec4::ONE);
+        self.tfar.push(f32::NEG_INFINITY);
         self.stack.push(CEntry {
             child: 0,
             count: 0,
@@ -181,69 +197,72 @@ impl Walk {
         let mut cnt = [0usize; 4];
         let mut tmin = [f32::INFINITY; 4];
         let act = &self.arena[e.start as usize..(e.start + e.len) as usize];
+        let filler = self.tfar.len() - 1;
         for chunk in act.chunks(W) {
-            let m = chunk.len();
-            let mut ox = [0f32; W];
-            let mut oy = [0f32; W];
-            let mut oz = [0f32; W];
-            let mut ix = [0f32; W];
-            let mut iy = [0f32; W];
-            let mut iz = [0f32; W];
-            let mut nx = [false; W];
-            let mut ny = [false; W];
-            let mut nz = [false; W];
-            let mut tn = [0f32; W];
-            let mut tf = [f32::NEG_INFINITY; W];
-            for (l, &i) in chunk.iter().enumerate() {
-                let r = &self.rb[i as usize];
-                ox[l] = r.org[0];
-                oy[l] = r.org[1];
-                oz[l] = r.org[2];
-                ix[l] = r.inv[0];
-                iy[l] = r.inv[1];
-                iz[l] = r.inv[2];
-                nx[l] = r.neg[0];
-                ny[l] = r.neg[1];
-                nz[l] = r.neg[2];
-                tn[l] = r.tnear;
-                tf[l] = self.tfar[i as usize];
-            }
+            let ray = |l: usize| chunk.get(l).map_or(filler, |&i| i as usize);
+            // The eight lanes as two SSE halves.
+            let half = |h: usize| {
+                let r = [ray(4 * h), ray(4 * h + 1), ray(4 * h + 2), ray(4 * h + 3)];
+                let col = |v: &[Vec4], k: usize| v.get(r[k]).copied().unwrap_or(Vec4::ZERO);
+                let o = Mat4::from_cols(
+                    col(&self.org_tnear, 0),
+                    col(&self.org_tnear, 1),
+                    col(&self.org_tnear, 2),
+                    col(&self.org_tnear, 3),
+                )
+                .transpose();
+                let iv = Mat4::from_cols(
+                    col(&self.inv, 0),
+                    col(&self.inv, 1),
+                    col(&self.inv, 2),
+                    col(&self.inv, 3),
+                )
+                .transpose();
+                let tf = |k: usize| self.tfar.get(r[k]).copied().unwrap_or(f32::NEG_INFINITY);
+                let inv = [iv.x_axis, iv.y_axis, iv.z_axis];
+                (
+                    [o.x_axis, o.y_axis, o.z_axis],
+                    inv,
+                    // `1 / dir < 0` picks the same planes as the single-ray sign test: the
+                    // two differ only for `inv = -0`, where both planes give the same zero.
+                    inv.map(|x| x.cmplt(Vec4::ZERO)),
+                    o.w_axis,
+                    Vec4::new(tf(0), tf(1), tf(2), tf(3)),
+                )
+            };
+            let halves = [half(0), half(1)];
             for ci in 0..4 {
                 if node.child[ci] == EMPTY_CHILD {
                     continue;
                 }
-                let (ax, bx) = (node.min_x[ci], node.max_x[ci]);
-                let (ay, by) = (node.min_y[ci], node.max_y[ci]);
-                let (az, bz) = (node.min_z[ci], node.max_z[ci]);
-                let mut hit = [false; W];
-                let mut t0s = [0f32; W];
-                for l in 0..W {
-                    let (lx, hx) = if nx[l] { (bx, ax) } else { (ax, bx) };
-                    let (ly, hy) = if ny[l] { (by, ay) } else { (ay, by) };
-                    let (lz, hz) = if nz[l] { (bz, az) } else { (az, bz) };
-                    let x0 = (lx - ox[l]) * ix[l];
-                    let y0 = (ly - oy[l]) * iy[l];
-                    let z0 = (lz - oz[l]) * iz[l];
-                    let x1 = (hx - ox[l]) * ix[l];
-                    let y1 = (hy - oy[l]) * iy[l];
-                    let z1 = (hz - oz[l]) * iz[l];
-                    let t0 = fmax(x0, fmax(y0, fmax(z0, tn[l])));
-                    let t1 = fmin(fmin(x1, fmin(y1, fmin(z1, f32::INFINITY))) * SLACK, tf[l]);
-                    hit[l] = t0 <= t1;
-                    t0s[l] = if t0 <= t1 { t0 } else { f32::INFINITY };
+                let lo = [node.min_x[ci], node.min_y[ci], node.min_z[ci]];
+                let hi = [node.max_x[ci], node.max_y[ci], node.max_z[ci]];
+                let mut hits = 0u32;
+                let mut mn = Vec4::INFINITY;
+                for (h, (o, inv, neg, tn, tf)) in halves.iter().enumerate() {
+                    let mut t0 = *tn;
+                    let mut t1 = Vec4::INFINITY;
+                    // Same operations and operand order as the single-ray test.
+                    for a in [2, 1, 0] {
+                        let (l, u) = (Vec4::splat(lo[a]), Vec4::splat(hi[a]));
+                        let near = Vec4::select(neg[a], u, l);
+                        let far = Vec4::select(neg[a], l, u);
+                        t0 = ((near - o[a]) * inv[a]).max(t0);
+                        t1 = ((far - o[a]) * inv[a]).min(t1);
+                    }
+                    let t1 = (t1 * Vec4::splat(SLACK)).min(*tf);
+                    let hit = t0.cmple(t1);
+                    hits |= hit.bitmask() << (4 * h);
+                    mn = Vec4::select(hit, t0, Vec4::INFINITY).min(mn);
                 }
                 let buf = &mut self.bufs[ci];
                 let mut k = cnt[ci];
-                for l in 0..m {
-                    buf[k] = chunk[l];
-                    k += hit[l] as usize;
+                for (l, &i) in chunk.iter().enumerate() {
+                    buf[k] = i;
+                    k += (hits >> l) as usize & 1;
                 }
                 cnt[ci] = k;
-                let mut mn = tmin[ci];
-                for &t in &t0s {
-                    mn = fmin(t, mn);
-                }
-                tmin[ci] = mn;
+                tmin[ci] = fmin(mn.min_element(), tmin[ci]);
             }
         }
         // Push the children farthest first, so the nearest is walked next.

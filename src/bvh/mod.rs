@@ -299,16 +299,6 @@ pub(crate) fn fmin(a: f32, b: f32) -> f32 {
     }
 }
 
-/// `max` with SSE `maxps` semantics.
-#[inline(always)]
-pub(crate) fn fmax(a: f32, b: f32) -> f32 {
-    if a > b {
-        a
-    } else {
-        b
-    }
-}
-
 /// `1 + 2 * gamma(3)`: widening the exit distance by this keeps the slab test conservative
 /// under rounding (Ize 2013, PBRT v3), so no triangle hit is lost to a box test.
 pub(crate) const SLACK: f32 =
@@ -370,8 +360,16 @@ pub(crate) fn write_hit(bvh: &Bvh, rh: &mut RayHit, best: &tri::Best) {
 
 #[cfg(test)]
 mod tests {
-    use super::{fmax, fmin};
+    use super::fmin;
     use glam::Vec4;
+
+    fn fmax(a: f32, b: f32) -> f32 {
+        if a > b {
+            a
+        } else {
+            b
+        }
+    }
 
     /// The box and triangle tests rely on `Vec4::min`/`max` treating NaN like `fmin`/`fmax`
     /// (`minps`/`maxps`: the second operand wins); a glam backend that differs fails here.
