@@ -3,7 +3,7 @@
 #[path = "bvh_util.rs"]
 mod util;
 
-use clustray::bvh::{Bvh, EMPTY_CHILD, LEAF_BIT};
+use clustray::bvh::{Bvh, ARITY, EMPTY_CHILD, LEAF_BIT};
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::{Aabb, Mesh};
 use glam::Vec3;
@@ -23,7 +23,7 @@ fn check(bvh: &Bvh, mesh: &Mesh) -> Vec<u32> {
     while let Some((ni, parent)) = stack.pop() {
         node_seen[ni] += 1;
         let n = &nodes[ni];
-        for i in 0..4 {
+        for i in 0..ARITY {
             let c = n.child[i];
             if c == EMPTY_CHILD {
                 assert_eq!(n.count[i], 0);

@@ -1,6 +1,6 @@
-//! Parallel binned-SAH build of a binary tree, collapsed into the 4-wide [`Node4`] tree.
+//! Parallel binned-SAH build of a binary tree, collapsed into the wide [`Node`] tree.
 
-use super::{Node4, Tri, EMPTY_CHILD, LEAF_BIT};
+use super::{Node, Tri, ARITY, EMPTY_CHILD, LEAF_BIT};
 use crate::scene::{Aabb, Mesh};
 use glam::Vec3;
 
@@ -67,7 +67,7 @@ type Bins = [[Bin; BINS]; 3];
 
 /// Result of the build: the wide nodes, the reordered triangles and summary numbers.
 pub(crate) struct Built {
-    pub nodes: Vec<Node4>,
+    pub nodes: Vec<Node>,
     pub tris: Vec<Tri>,
     pub invalid: usize,
     pub max_depth: u32,
@@ -120,9 +120,9 @@ pub(crate) fn build(mesh: &Mesh) -> Built {
         mesh,
     };
     match &root {
-        None => out.nodes.push(Node4::EMPTY),
+        None => out.nodes.push(Node::EMPTY),
         Some(leaf @ BNode::Leaf { .. }) => {
-            out.nodes.push(Node4::EMPTY);
+            out.nodes.push(Node::EMPTY);
             let (enc, cnt) = collapse(leaf, &mut out);
             out.nodes[0].set(0, leaf.bb(), enc, cnt);
         }
@@ -378,7 +378,7 @@ fn partition(refs: &mut [PrimRef], pred: impl Fn(&PrimRef) -> bool) -> usize {
 /// Output of the collapse: wide nodes in pre-order and the leaf triangles in leaf order, each
 /// leaf starting at a multiple of four.
 struct Out<'a> {
-    nodes: Vec<Node4>,
+    nodes: Vec<Node>,
     tris: Vec<Tri>,
     leaves: usize,
     refs: &'a [PrimRef],
@@ -420,7 +420,7 @@ fn collapse(node: &BNode, out: &mut Out) -> (u32, u32) {
         }
         BNode::Inner { kids, .. } => {
             let mut slots: Vec<&BNode> = vec![&kids[0], &kids[1]];
-            while slots.len() < 4 {
+            while slots.len() < ARITY {
                 // Open the inner child of largest area.
                 let mut pick = None;
                 let mut best = f32::NEG_INFINITY;
@@ -440,7 +440,7 @@ fn collapse(node: &BNode, out: &mut Out) -> (u32, u32) {
                 }
             }
             let idx = out.nodes.len();
-            out.nodes.push(Node4::EMPTY);
+            out.nodes.push(Node::EMPTY);
             for (i, s) in slots.iter().enumerate() {
                 let (enc, cnt) = collapse(s, out);
                 out.nodes[idx].set(i, s.bb(), enc, cnt);

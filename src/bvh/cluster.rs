@@ -2,7 +2,7 @@
 //!
 //! The rays live in compact per-ray records; each stack entry carries a list of the rays
 //! still active for its node (a range of one shared index arena, compacted per node). A node
-//! is loaded once for all its active rays; its four child boxes are tested against eight rays
+//! is loaded once for all its active rays; its child boxes are tested against eight rays
 //! at a time in fixed-size loops that the compiler vectorises. A node reached by fewer than
 //! [`ClusterParams::fallback`] rays is finished ray by ray with the single-ray traversal.
 //! The triangle test and the tie-break are the single-ray traversal's, and the result of a ray
@@ -13,7 +13,8 @@ use super::single::{
 };
 use super::tri::{Best, RayPre};
 use super::{
-    fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, EMPTY_CHILD, LEAF_BIT, SLACK,
+    fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, EMPTY_CHILD,
+    LEAF_BIT, SLACK,
 };
 use crate::ray::{Ray, RayHit};
 use glam::{Mat4, Vec4};
@@ -43,7 +44,7 @@ struct Walk {
     tfar: Vec<f32>,
     best: Vec<Best>,
     arena: Vec<u32>,
-    bufs: [Vec<u32>; 4],
+    bufs: [Vec<u32>; ARITY],
     stack: Vec<CEntry>,
     single: Stack,
 }
@@ -58,12 +59,7 @@ impl Walk {
             tfar: Vec::with_capacity(n + 1),
             best: Vec::new(),
             arena: Vec::with_capacity(4 * n),
-            bufs: [
-                vec![0; n + W],
-                vec![0; n + W],
-                vec![0; n + W],
-                vec![0; n + W],
-            ],
+            bufs: std::array::from_fn(|_| vec![0; n + W]),
             stack: Vec::with_capacity(64),
             single: new_stack(),
         }
@@ -194,8 +190,8 @@ impl Walk {
             c.node_fetches += 1;
             c.nodes_visited += e.len as u64;
         }
-        let mut cnt = [0usize; 4];
-        let mut tmin = [f32::INFINITY; 4];
+        let mut cnt = [0usize; ARITY];
+        let mut tmin = [f32::INFINITY; ARITY];
         let act = &self.arena[e.start as usize..(e.start + e.len) as usize];
         let filler = self.tfar.len() - 1;
         for chunk in act.chunks(W) {
@@ -231,7 +227,7 @@ impl Walk {
                 )
             };
             let halves = [half(0), half(1)];
-            for ci in 0..4 {
+            for ci in 0..ARITY {
                 if node.child[ci] == EMPTY_CHILD {
                     continue;
                 }
@@ -266,7 +262,7 @@ impl Walk {
             }
         }
         // Push the children farthest first, so the nearest is walked next.
-        let mut order = [0usize; 4];
+        let mut order = [0usize; ARITY];
         let mut k = 0;
         for (ci, &n) in cnt.iter().enumerate() {
             if n > 0 {

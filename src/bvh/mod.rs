@@ -1,4 +1,4 @@
-//! A pure-Rust BVH over a [`Mesh`]: parallel binned-SAH build collapsed into a 4-wide tree,
+//! A pure-Rust BVH over a [`Mesh`]: parallel binned-SAH build collapsed into a wide tree,
 //! single-ray traversal and a cluster (ray-stream) traversal that walks the tree once for a
 //! whole cluster of coherent rays.
 //!
@@ -18,6 +18,9 @@ mod tri;
 pub use tri::Tri;
 use tri::Tri4;
 
+/// Children per node (a multiple of four: the box test runs on four-lane SSE vectors).
+pub const ARITY: usize = 8;
+
 use crate::ray::{Ray, RayHit};
 use crate::scene::{Aabb, Mesh};
 use std::time::{Duration, Instant};
@@ -27,40 +30,41 @@ pub const EMPTY_CHILD: u32 = u32::MAX;
 /// Bit set in a child slot that refers to a leaf (the other bits: first triangle index).
 pub const LEAF_BIT: u32 = 1 << 31;
 
-/// A 4-wide BVH node: the child boxes in structure-of-arrays form, so one pass over the
-/// arrays tests a ray against all four children. 128 bytes, cache-line aligned.
+/// A wide BVH node of [`ARITY`] children: the child boxes in structure-of-arrays form, so one
+/// pass over the arrays tests a ray against all children (`32 * ARITY` bytes, cache-line
+/// aligned).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
-pub struct Node4 {
+pub struct Node {
     /// Child box minimum x.
-    pub min_x: [f32; 4],
+    pub min_x: [f32; ARITY],
     /// Child box minimum y.
-    pub min_y: [f32; 4],
+    pub min_y: [f32; ARITY],
     /// Child box minimum z.
-    pub min_z: [f32; 4],
+    pub min_z: [f32; ARITY],
     /// Child box maximum x.
-    pub max_x: [f32; 4],
+    pub max_x: [f32; ARITY],
     /// Child box maximum y.
-    pub max_y: [f32; 4],
+    pub max_y: [f32; ARITY],
     /// Child box maximum z.
-    pub max_z: [f32; 4],
+    pub max_z: [f32; ARITY],
     /// Child slots: an inner node index, [`LEAF_BIT`] | first triangle, or [`EMPTY_CHILD`].
-    pub child: [u32; 4],
+    pub child: [u32; ARITY],
     /// Triangle count of leaf children (0 for inner and empty slots).
-    pub count: [u32; 4],
+    pub count: [u32; ARITY],
 }
 
-impl Node4 {
-    /// A node with four empty slots (boxes that no ray enters).
-    pub const EMPTY: Node4 = Node4 {
-        min_x: [f32::INFINITY; 4],
-        min_y: [f32::INFINITY; 4],
-        min_z: [f32::INFINITY; 4],
-        max_x: [f32::NEG_INFINITY; 4],
-        max_y: [f32::NEG_INFINITY; 4],
-        max_z: [f32::NEG_INFINITY; 4],
-        child: [EMPTY_CHILD; 4],
-        count: [0; 4],
+impl Node {
+    /// A node with only empty slots (boxes that no ray enters).
+    pub const EMPTY: Node = Node {
+        min_x: [f32::INFINITY; ARITY],
+        min_y: [f32::INFINITY; ARITY],
+        min_z: [f32::INFINITY; ARITY],
+        max_x: [f32::NEG_INFINITY; ARITY],
+        max_y: [f32::NEG_INFINITY; ARITY],
+        max_z: [f32::NEG_INFINITY; ARITY],
+        child: [EMPTY_CHILD; ARITY],
+        count: [0; ARITY],
     };
 
     fn set(&mut self, i: usize, bb: &Aabb, child: u32, count: u32) {
@@ -95,7 +99,7 @@ pub struct BvhStats {
     pub triangles: usize,
     /// Triangles left out because a vertex is non-finite, too large or out of range.
     pub invalid_triangles: usize,
-    /// Wide (4-child) nodes.
+    /// Wide ([`ARITY`]-child) nodes.
     pub nodes: usize,
     /// Leaves.
     pub leaves: usize,
@@ -117,7 +121,7 @@ pub struct BvhStats {
 /// The BVH: wide nodes (root at index 0) and the reordered triangle array the leaves index.
 #[derive(Clone, Debug)]
 pub struct Bvh {
-    nodes: Vec<Node4>,
+    nodes: Vec<Node>,
     tris: Vec<Tri>,
     /// `tris` in packs of four (`packs[k]` holds `tris[4k..4k + 4]`); leaves start at
     /// multiples of four, padded with never-hit triangles.
@@ -169,7 +173,7 @@ impl Bvh {
         let b = builder::build(mesh);
         let build_time = t0.elapsed();
         let n = mesh.triangle_count();
-        let node_bytes = b.nodes.len() * std::mem::size_of::<Node4>();
+        let node_bytes = b.nodes.len() * std::mem::size_of::<Node>();
         let packs: Vec<Tri4> = b.tris.chunks(4).map(Tri4::pack).collect();
         let triangle_bytes =
             b.tris.len() * std::mem::size_of::<Tri>() + packs.len() * std::mem::size_of::<Tri4>();
@@ -202,7 +206,7 @@ impl Bvh {
     }
 
     /// The wide nodes; the root is index 0.
-    pub fn nodes(&self) -> &[Node4] {
+    pub fn nodes(&self) -> &[Node] {
         &self.nodes
     }
 
@@ -215,7 +219,7 @@ impl Bvh {
     /// Bounds of the whole tree (the union of the root's child boxes).
     pub fn bounds(&self) -> Aabb {
         let r = &self.nodes[0];
-        (0..4).fold(Aabb::EMPTY, |a, i| a.union(&r.child_box(i)))
+        (0..ARITY).fold(Aabb::EMPTY, |a, i| a.union(&r.child_box(i)))
     }
 
     fn compute_sah(&self) -> f64 {
@@ -225,7 +229,7 @@ impl Bvh {
         }
         let mut cost = builder::C_TRAV as f64; // the root node itself
         for n in &self.nodes {
-            for i in 0..4 {
+            for i in 0..ARITY {
                 let a = n.child_box(i).surface_area() as f64 / root;
                 match n.child[i] {
                     EMPTY_CHILD => {}

@@ -1,19 +1,25 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
 use super::tri::{Best, RayPre, Tri4};
-use super::{ray_is_bad, write_hit, Bvh, Counters, Node4, RayBox, EMPTY_CHILD, LEAF_BIT, SLACK};
+use super::{
+    ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, EMPTY_CHILD, LEAF_BIT, SLACK,
+};
 use crate::ray::{Ray, RayHit};
 use glam::Vec4;
 
-/// Traversal stack depth: the build bounds the binary depth to under 70, and a 4-wide node
-/// pushes at most 4 entries per level.
-pub(crate) const STACK: usize = 320;
+/// Traversal stack depth: the build bounds the binary depth to 72 (40 SAH levels, then
+/// median splits of at most 2^32 references), every wide node on a root-to-leaf path
+/// consumes at least one binary level and pushes at most `ARITY - 1` entries.
+pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
 
-/// Entry and exit distances of `r` into the four child boxes of `n`, clipped to
-/// `[tnear, tfar]` (exit widened by [`SLACK`]), and the mask of the non-empty children hit
+/// Lanes of the box test's vectors.
+const L: usize = 4;
+
+/// Entry and exit distances of `r` into the child boxes of `n`, clipped to `[tnear, tfar]`
+/// (exit widened by [`SLACK`]), and the mask of the non-empty children hit
 /// (`entry <= exit`).
 #[inline(always)]
-pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], u32) {
+pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], u32) {
     let (nx, fx) = if r.neg[0] {
         (&n.max_x, &n.min_x)
     } else {
@@ -39,21 +45,32 @@ pub(crate) fn node_distances(n: &Node4, r: &RayBox, tfar: f32) -> ([f32; 4], u32
         Vec4::splat(r.inv[1]),
         Vec4::splat(r.inv[2]),
     );
-    let x0 = (Vec4::from_array(*nx) - ox) * ix;
-    let y0 = (Vec4::from_array(*ny) - oy) * iy;
-    let z0 = (Vec4::from_array(*nz) - oz) * iz;
-    let x1 = (Vec4::from_array(*fx) - ox) * ix;
-    let y1 = (Vec4::from_array(*fy) - oy) * iy;
-    let z1 = (Vec4::from_array(*fz) - oz) * iz;
-    // `max`/`min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane, direction
-    // parallel) sits in the first operand and is ignored.
-    let t0 = x0.max(y0.max(z0.max(Vec4::splat(r.tnear))));
-    let t1 = (x1.min(y1.min(z1.min(Vec4::INFINITY))) * Vec4::splat(SLACK)).min(Vec4::splat(tfar));
+    let (tnear, tfar, slack) = (Vec4::splat(r.tnear), Vec4::splat(tfar), Vec4::splat(SLACK));
+    let lanes =
+        |a: &[f32; ARITY], h: usize| Vec4::new(a[L * h], a[L * h + 1], a[L * h + 2], a[L * h + 3]);
+    let mut tn = [0f32; ARITY];
+    let mut mask = 0;
+    for h in 0..ARITY / L {
+        let x0 = (lanes(nx, h) - ox) * ix;
+        let y0 = (lanes(ny, h) - oy) * iy;
+        let z0 = (lanes(nz, h) - oz) * iz;
+        let x1 = (lanes(fx, h) - ox) * ix;
+        let y1 = (lanes(fy, h) - oy) * iy;
+        let z1 = (lanes(fz, h) - oz) * iz;
+        // `max`/`min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane, direction
+        // parallel) sits in the first operand and is ignored.
+        let t0 = x0.max(y0.max(z0.max(tnear)));
+        let t1 = (x1.min(y1.min(z1.min(Vec4::INFINITY))) * slack).min(tfar);
+        if let Some(d) = tn.get_mut(L * h..L * h + L) {
+            d.copy_from_slice(&t0.to_array());
+        }
+        mask |= t0.cmple(t1).bitmask() << (L * h);
+    }
     let mut full = 0;
     for (i, &c) in n.child.iter().enumerate() {
         full |= ((c != EMPTY_CHILD) as u32) << i;
     }
-    (t0.to_array(), t0.cmple(t1).bitmask() & full)
+    (tn, mask & full)
 }
 
 /// A traversal stack, allocated once per stream call and reused for every ray.
@@ -74,7 +91,7 @@ pub(crate) struct Entry {
 
 /// The stack entry of child slot `i` of `n`.
 #[inline(always)]
-fn entry(n: &Node4, tn: &[f32; 4], i: usize) -> Entry {
+fn entry(n: &Node, tn: &[f32; ARITY], i: usize) -> Entry {
     Entry {
         child: n.child[i],
         count: n.count[i],
@@ -109,31 +126,31 @@ fn push(bvh: &Bvh, stack: &mut Stack, sp: &mut usize, e: Entry) {
 #[inline(always)]
 pub(crate) fn order_children(
     bvh: &Bvh,
-    n: &Node4,
-    tn: &[f32; 4],
+    n: &Node,
+    tn: &[f32; ARITY],
     mask: u32,
     stack: &mut Stack,
     sp: &mut usize,
 ) -> Entry {
-    let i0 = mask.trailing_zeros() as usize & 3;
+    let i0 = mask.trailing_zeros() as usize % ARITY;
     let m1 = mask & mask.wrapping_sub(1);
     if m1 == 0 {
         return entry(n, tn, i0);
     }
-    let i1 = m1.trailing_zeros() as usize & 3;
+    let i1 = m1.trailing_zeros() as usize % ARITY;
     let m2 = m1 & (m1 - 1);
     if m2 == 0 {
         let (a, b) = if tn[i1] < tn[i0] { (i1, i0) } else { (i0, i1) };
         push(bvh, stack, sp, entry(n, tn, b));
         return entry(n, tn, a);
     }
-    let mut e = [Entry::default(); 4];
+    let mut e = [Entry::default(); ARITY];
     let mut k = 0;
     let mut m = mask;
     while m != 0 {
-        let i = m.trailing_zeros() as usize & 3;
+        let i = m.trailing_zeros() as usize % ARITY;
         m &= m - 1;
-        e[k & 3] = entry(n, tn, i);
+        e[k % ARITY] = entry(n, tn, i);
         k += 1;
     }
     // Insertion sort by decreasing entry distance.
