@@ -8,6 +8,7 @@
 //! The triangle test and the tie-break are the single-ray traversal's, and the result of a ray
 //! does not depend on the order its triangles are tested in, so both give identical results.
 
+use super::frustum::Frustum;
 use super::single::{
     any_from, closest_from, leaf_any, leaf_closest, new_stack, prepare, Entry, Stack,
 };
@@ -47,6 +48,8 @@ struct Walk {
     bufs: [Vec<u32>; ARITY],
     stack: Vec<CEntry>,
     single: Stack,
+    /// The interval ray of the whole cluster, when its rays allow one.
+    frustum: Option<Frustum>,
 }
 
 impl Walk {
@@ -62,6 +65,7 @@ impl Walk {
             bufs: std::array::from_fn(|_| vec![0; n + W]),
             stack: Vec::with_capacity(64),
             single: new_stack(),
+            frustum: None,
         }
     }
 
@@ -88,6 +92,11 @@ impl Walk {
         if self.arena.is_empty() {
             return;
         }
+        self.frustum = Frustum::of(
+            self.arena
+                .iter()
+                .filter_map(|&i| Some((self.rb.get(i as usize)?, *self.tfar.get(i as usize)?))),
+        );
         // The lane filler: `tfar = -inf` fails every box.
         self.org_tnear.push(Vec4::ZERO);
         self.inv.push(Vec4::ONE);
@@ -194,6 +203,11 @@ impl Walk {
         let mut tmin = [f32::INFINITY; ARITY];
         let act = &self.arena[e.start as usize..(e.start + e.len) as usize];
         let filler = self.tfar.len() - 1;
+        // Children no ray of the cluster can enter are skipped for all rays.
+        let live = match &self.frustum {
+            Some(f) => f.children(node),
+            None => u32::MAX,
+        };
         for chunk in act.chunks(W) {
             let ray = |l: usize| chunk.get(l).map_or(filler, |&i| i as usize);
             // The eight lanes as two SSE halves.
@@ -228,7 +242,7 @@ impl Walk {
             };
             let halves = [half(0), half(1)];
             for ci in 0..ARITY {
-                if node.child[ci] == EMPTY_CHILD {
+                if node.child[ci] == EMPTY_CHILD || live & (1 << ci) == 0 {
                     continue;
                 }
                 let lo = [node.min_x[ci], node.min_y[ci], node.min_z[ci]];

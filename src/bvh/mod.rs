@@ -12,6 +12,7 @@
 
 mod builder;
 mod cluster;
+mod frustum;
 mod single;
 mod tri;
 
