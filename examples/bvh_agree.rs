@@ -404,7 +404,20 @@ fn perf(n: usize, only: &str, threads: bool) {
         let be_cluster =
             BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster).with_cluster_params(params);
         let mut sorted = rays.clone();
-        let cl = clusters(&mut sorted, &b, 8, 5, 128, 1024);
+        // BVH_CLUSTER=dcells,obits,min,max overrides the cluster shape, for experiments.
+        let shape: Vec<usize> = std::env::var("BVH_CLUSTER")
+            .ok()
+            .map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect())
+            .filter(|v: &Vec<usize>| v.len() == 4)
+            .unwrap_or_else(|| vec![8, 5, 128, 1024]);
+        let cl = clusters(
+            &mut sorted,
+            &b,
+            shape[0] as u32,
+            shape[1] as u32,
+            shape[2],
+            shape[3],
+        );
         let avg = sorted.len() as f64 / cl.len() as f64;
         let nr = rays.len();
         let mut w = rays.clone();
