@@ -69,6 +69,26 @@ impl Walk {
         }
     }
 
+    /// Empties the state for a cluster of `n` rays, keeping the allocations: clusters are
+    /// small (tens of rays in the renderer), so allocating per call cost more than the walk
+    /// of a few nodes.
+    fn reset(&mut self, n: usize) {
+        self.pre.clear();
+        self.rb.clear();
+        self.org_tnear.clear();
+        self.inv.clear();
+        self.tfar.clear();
+        self.best.clear();
+        self.arena.clear();
+        self.stack.clear();
+        for b in &mut self.bufs {
+            if b.len() < n + W {
+                b.resize(n + W, 0);
+            }
+        }
+        self.frustum = None;
+    }
+
     fn push_ray(&mut self, r: &Ray, i: usize) {
         let (pre, rb) = prepare(r);
         self.pre.push(pre);
@@ -315,17 +335,18 @@ pub(crate) fn intersect<const COUNT: bool>(
     if COUNT {
         c.rays += rays.len() as u64;
     }
-    let mut w = Walk::new(rays.len());
-    for (i, rh) in rays.iter().enumerate() {
-        w.push_ray(&rh.ray, i);
-        w.best.push(Best::new(rh.ray.tfar));
-    }
-    w.run::<COUNT, false>(bvh, params, c);
-    for (rh, b) in rays.iter_mut().zip(&w.best) {
-        if b.prim != u32::MAX {
-            write_hit(bvh, rh, b);
+    with_walk(rays.len(), |w| {
+        for (i, rh) in rays.iter().enumerate() {
+            w.push_ray(&rh.ray, i);
+            w.best.push(Best::new(rh.ray.tfar));
         }
-    }
+        w.run::<COUNT, false>(bvh, params, c);
+        for (rh, b) in rays.iter_mut().zip(&w.best) {
+            if b.prim != u32::MAX {
+                write_hit(bvh, rh, b);
+            }
+        }
+    });
 }
 
 pub(crate) fn occluded<const COUNT: bool>(
@@ -337,14 +358,36 @@ pub(crate) fn occluded<const COUNT: bool>(
     if COUNT {
         c.rays += rays.len() as u64;
     }
-    let mut w = Walk::new(rays.len());
-    for (i, r) in rays.iter().enumerate() {
-        w.push_ray(r, i);
-    }
-    w.run::<COUNT, true>(bvh, params, c);
-    for (r, &tf) in rays.iter_mut().zip(&w.tfar) {
-        if tf == f32::NEG_INFINITY {
-            r.tfar = f32::NEG_INFINITY;
+    with_walk(rays.len(), |w| {
+        for (i, r) in rays.iter().enumerate() {
+            w.push_ray(r, i);
         }
-    }
+        w.run::<COUNT, true>(bvh, params, c);
+        for (r, &tf) in rays.iter_mut().zip(&w.tfar) {
+            if tf == f32::NEG_INFINITY {
+                r.tfar = f32::NEG_INFINITY;
+            }
+        }
+    });
+}
+
+thread_local! {
+    /// Each thread's walk state, reused from cluster to cluster.
+    static WALK: std::cell::RefCell<Option<Box<Walk>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Runs `f` on this thread's walk state reset for `n` rays (a fresh one if the state is
+/// already in use further up this thread's stack).
+fn with_walk<R>(n: usize, f: impl FnOnce(&mut Walk) -> R) -> R {
+    let mut w = WALK
+        .with(|c| c.try_borrow_mut().ok().and_then(|mut c| c.take()))
+        .unwrap_or_else(|| Box::new(Walk::new(n)));
+    w.reset(n);
+    let r = f(&mut w);
+    WALK.with(|c| {
+        if let Ok(mut c) = c.try_borrow_mut() {
+            *c = Some(w);
+        }
+    });
+    r
 }
