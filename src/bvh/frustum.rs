@@ -24,8 +24,9 @@ pub(crate) struct Frustum {
 }
 
 impl Frustum {
-    /// The interval ray of `rays` (`(ray, tfar)` pairs), or `None` when it would not cull:
-    /// an empty set, directions of both signs on an axis, or a non-finite value.
+    /// The interval ray of `rays` (`(ray, tfar)` pairs), or `None` when it would not cull
+    /// safely: an empty set, directions of both signs on an axis, an infinite direction
+    /// component, or a non-finite origin, `1/dir` or `tnear`.
     pub fn of<'a>(rays: impl Iterator<Item = (&'a RayBox, f32)>) -> Option<Frustum> {
         let mut f = Frustum {
             org_min: [f32::INFINITY; 3],
@@ -54,11 +55,16 @@ impl Frustum {
             first = false;
         }
         let finite = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
+        // A zero 1/dir (an infinite direction component) could meet an infinite difference
+        // and make a NaN corner product, which min/max would not order conservatively.
+        let nonzero = |v: &[f32; 3]| v.iter().all(|&x| x != 0.0);
         let ok = !first
             && finite(&f.org_min)
             && finite(&f.org_max)
             && finite(&f.inv_lo)
             && finite(&f.inv_hi)
+            && nonzero(&f.inv_lo)
+            && nonzero(&f.inv_hi)
             && f.tnear.is_finite()
             && !f.tfar.is_nan();
         ok.then_some(f)
@@ -191,5 +197,7 @@ mod tests {
         assert!(Frustum::of(std::iter::empty()).is_none());
         let z = RayBox::new([0.0; 3], [0.0, 1.0, 1.0], 0.0); // 1/0 = inf
         assert!(Frustum::of([(&z, 1.0)].into_iter()).is_none());
+        let i = RayBox::new([0.0; 3], [f32::INFINITY, 1.0, 1.0], 0.0); // 1/inf = 0
+        assert!(Frustum::of([(&i, 1.0)].into_iter()).is_none());
     }
 }
