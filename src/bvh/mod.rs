@@ -348,8 +348,18 @@ pub(crate) fn ray_is_bad(r: &Ray) -> bool {
 /// Writes a closest hit into the record.
 #[inline]
 pub(crate) fn write_hit(bvh: &Bvh, rh: &mut RayHit, best: &tri::Best) {
-    let Some(tri) = bvh.tris.get(best.idx as usize) else {
+    // From the pack the leaf test just read (cached), not from `tris`: on big scenes that
+    // array is one more cache miss per ray.
+    let (k, l) = (best.idx as usize / 4, best.idx as usize % 4);
+    let Some(p) = bvh.packs.get(k) else {
         return;
+    };
+    let vertex = |j: usize| [p.v[j][0][l], p.v[j][1][l], p.v[j][2][l]];
+    let tri = Tri {
+        v0: vertex(0),
+        v1: vertex(1),
+        v2: vertex(2),
+        prim: p.prim[l],
     };
     let ng = tri.ng();
     rh.ray.tfar = best.t;
