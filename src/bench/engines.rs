@@ -166,9 +166,7 @@ impl Engines {
             let t = Instant::now();
             let built = Bvh::build(mesh);
             let s = t.elapsed().as_secs_f64();
-            let bytes =
-                std::mem::size_of_val(built.nodes()) + std::mem::size_of_val(built.triangles());
-            let bpt = bytes as f64 / mesh.triangle_count().max(1) as f64;
+            let bpt = built.stats().bytes_per_triangle;
             let counting =
                 BvhBackend::from_bvh(built.clone(), BvhMode::Cluster).with_counters(true);
             let timed = BvhBackend::from_bvh(built, BvhMode::Cluster);

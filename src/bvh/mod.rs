@@ -108,7 +108,7 @@ pub struct BvhStats {
     pub max_depth: u32,
     /// Bytes of the wide nodes.
     pub node_bytes: usize,
-    /// Bytes of the reordered triangle array and its four-wide packed copy.
+    /// Bytes of the reordered triangles (in packs of four, padding included).
     pub triangle_bytes: usize,
     /// Node bytes per mesh triangle.
     pub node_bytes_per_triangle: f64,
@@ -119,13 +119,13 @@ pub struct BvhStats {
     pub sah_cost: f64,
 }
 
-/// The BVH: wide nodes (root at index 0) and the reordered triangle array the leaves index.
+/// The BVH: wide nodes (root at index 0) and the reordered triangles the leaves index, stored
+/// only in packs of four.
 #[derive(Clone, Debug)]
 pub struct Bvh {
     nodes: Vec<Node>,
-    tris: Vec<Tri>,
-    /// `tris` in packs of four (`packs[k]` holds `tris[4k..4k + 4]`); leaves start at
-    /// multiples of four, padded with never-hit triangles.
+    /// The reordered triangles in packs of four (`packs[k]` holds triangles `4k..4k + 4`);
+    /// leaves start at multiples of four, padded with never-hit triangles.
     packs: Vec<Tri4>,
     stats: BvhStats,
 }
@@ -176,8 +176,8 @@ impl Bvh {
         let n = mesh.triangle_count();
         let node_bytes = b.nodes.len() * std::mem::size_of::<Node>();
         let packs: Vec<Tri4> = b.tris.chunks(4).map(Tri4::pack).collect();
-        let triangle_bytes =
-            b.tris.len() * std::mem::size_of::<Tri>() + packs.len() * std::mem::size_of::<Tri4>();
+        drop(b.tris);
+        let triangle_bytes = packs.len() * std::mem::size_of::<Tri4>();
         let per = |x: usize| if n == 0 { 0.0 } else { x as f64 / n as f64 };
         let mut bvh = Bvh {
             stats: BvhStats {
@@ -194,7 +194,6 @@ impl Bvh {
                 sah_cost: 0.0,
             },
             nodes: b.nodes,
-            tris: b.tris,
             packs,
         };
         bvh.stats.sah_cost = bvh.compute_sah();
@@ -211,10 +210,25 @@ impl Bvh {
         &self.nodes
     }
 
-    /// The reordered triangles that leaves index. Each leaf starts at a multiple of four; the
-    /// slots between leaves are padding (never hit, `prim` `u32::MAX`).
-    pub fn triangles(&self) -> &[Tri] {
-        &self.tris
+    /// The reordered triangles that leaves index, unpacked into a new vector (the tree keeps
+    /// them only in packs of four). Each leaf starts at a multiple of four; the slots between
+    /// leaves are padding (never hit, `prim` `u32::MAX`).
+    pub fn triangles(&self) -> Vec<Tri> {
+        (0..self.packs.len() * 4)
+            .filter_map(|i| self.triangle(i))
+            .collect()
+    }
+
+    /// Triangle `i` of the reordered array (see [`Bvh::triangles`]), `None` past the end.
+    pub fn triangle(&self, i: usize) -> Option<Tri> {
+        let (p, l) = (self.packs.get(i / 4)?, i % 4);
+        let vertex = |j: usize| [p.v[j][0][l], p.v[j][1][l], p.v[j][2][l]];
+        Some(Tri {
+            v0: vertex(0),
+            v1: vertex(1),
+            v2: vertex(2),
+            prim: p.prim[l],
+        })
     }
 
     /// Bounds of the whole tree (the union of the root's child boxes).
@@ -348,18 +362,9 @@ pub(crate) fn ray_is_bad(r: &Ray) -> bool {
 /// Writes a closest hit into the record.
 #[inline]
 pub(crate) fn write_hit(bvh: &Bvh, rh: &mut RayHit, best: &tri::Best) {
-    // From the pack the leaf test just read (cached), not from `tris`: on big scenes that
-    // array is one more cache miss per ray.
-    let (k, l) = (best.idx as usize / 4, best.idx as usize % 4);
-    let Some(p) = bvh.packs.get(k) else {
+    // From the pack the leaf test just read, so still cached.
+    let Some(tri) = bvh.triangle(best.idx as usize) else {
         return;
-    };
-    let vertex = |j: usize| [p.v[j][0][l], p.v[j][1][l], p.v[j][2][l]];
-    let tri = Tri {
-        v0: vertex(0),
-        v1: vertex(1),
-        v2: vertex(2),
-        prim: p.prim[l],
     };
     let ng = tri.ng();
     rh.ray.tfar = best.t;
