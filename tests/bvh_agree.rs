@@ -384,3 +384,60 @@ fn nan_and_odd_rays() {
         assert_eq!(s[i].tfar.to_bits(), s2[i].tfar.to_bits());
     }
 }
+
+/// The last-occluder cache (the previous blocker tested first) never changes an answer:
+/// coherent shadow rays in cluster order, with lengths that sometimes stop short of the cached
+/// occluder, give exactly `occluded1`'s per-ray answers (a fresh call, no cache) in both the
+/// single-ray stream and the cluster walk.
+#[test]
+fn last_occluder_cache_never_changes_an_answer() {
+    let mesh = soup(20_000, 3);
+    let bvh = Bvh::build(&mesh);
+    let r = mesh.bounds().extent().length();
+    let mut rng = Rng::new(9);
+    let mut rays: Vec<Ray> = cluster_rays(&bvh, &mesh, 60, 64, 0.05, 4)
+        .into_iter()
+        .map(|rh| {
+            let mut s = rh.ray;
+            // Short and long rays mixed within a cluster: the cached blocker of a long ray
+            // may lie beyond a short one's end.
+            s.tfar = if rng.f() < 0.5 {
+                rng.range(0.0, 0.05) * r
+            } else {
+                r
+            };
+            s
+        })
+        .collect();
+    // Half the clusters in reverse, so consecutive clusters also differ.
+    for (k, c) in rays.chunks_mut(64).enumerate() {
+        if k % 2 == 1 {
+            c.reverse();
+        }
+    }
+    let fresh: Vec<bool> = rays
+        .iter()
+        .map(|s| {
+            let mut s = *s;
+            bvh.occluded1(&mut s);
+            s.is_occluded()
+        })
+        .collect();
+    let mut a = rays.clone();
+    let mut c = Counters::default();
+    bvh.occluded_rays::<false>(&mut a, &mut c);
+    let mut b = rays.clone();
+    for ch in b.chunks_mut(64) {
+        bvh.occluded_cluster::<false>(ch, &ClusterParams::default(), &mut c);
+    }
+    let blocked = fresh.iter().filter(|&&x| x).count();
+    for i in 0..rays.len() {
+        assert_eq!(a[i].is_occluded(), fresh[i], "single-ray stream, ray {i}");
+        assert_eq!(b[i].is_occluded(), fresh[i], "cluster walk, ray {i}");
+    }
+    assert!(
+        blocked > rays.len() / 10 && blocked < rays.len() * 9 / 10,
+        "{blocked} of {} blocked",
+        rays.len()
+    );
+}

@@ -10,7 +10,8 @@
 
 use super::frustum::Frustum;
 use super::single::{
-    any_from, closest_from, leaf_any, leaf_closest, new_stack, prepare, Entry, Stack,
+    any_from, closest_from, leaf_any, leaf_closest, new_stack, pack_any, prepare, Entry,
+    LastOccluder, Stack,
 };
 use super::tri::{Best, RayPre};
 use super::{
@@ -50,6 +51,10 @@ struct Walk {
     single: Stack,
     /// The interval ray of the whole cluster, when its rays allow one.
     frustum: Option<Frustum>,
+    /// The pack that last occluded a shadow ray on this thread, tested first on the next
+    /// cluster's rays (kept across calls: it is the previous cluster's, a neighbour in
+    /// cluster order).
+    last: Option<LastOccluder>,
 }
 
 impl Walk {
@@ -66,6 +71,7 @@ impl Walk {
             stack: Vec::with_capacity(64),
             single: new_stack(),
             frustum: None,
+            last: None,
         }
     }
 
@@ -159,7 +165,7 @@ impl Walk {
                 if tf == f32::NEG_INFINITY {
                     continue;
                 }
-                if any_from::<COUNT>(
+                if let Some(p) = any_from::<COUNT>(
                     bvh,
                     &self.pre[i],
                     &self.rb[i],
@@ -168,6 +174,7 @@ impl Walk {
                     &mut self.single,
                     c,
                 ) {
+                    LastOccluder::set(&mut self.last, bvh, p);
                     self.tfar[i] = f32::NEG_INFINITY;
                 }
             } else {
@@ -200,7 +207,11 @@ impl Walk {
             let i = i as usize;
             if ANY {
                 let tf = self.tfar[i];
-                if tf != f32::NEG_INFINITY && leaf_any(bvh, &self.pre[i], e.child, e.count, tf) {
+                if tf == f32::NEG_INFINITY {
+                    continue;
+                }
+                if let Some(p) = leaf_any(bvh, &self.pre[i], e.child, e.count, tf) {
+                    LastOccluder::set(&mut self.last, bvh, p);
                     self.tfar[i] = f32::NEG_INFINITY;
                 }
             } else {
@@ -361,6 +372,31 @@ pub(crate) fn occluded<const COUNT: bool>(
     with_walk(rays.len(), |w| {
         for (i, r) in rays.iter().enumerate() {
             w.push_ray(r, i);
+        }
+        // The last occluder first: rays it blocks are done before the walk.
+        if let Some(p) = LastOccluder::get(&w.last, bvh) {
+            if COUNT {
+                c.triangles_tested += 4 * w.arena.len() as u64;
+            }
+            let before = w.arena.len();
+            let (pre, tfar) = (&w.pre, &mut w.tfar);
+            w.arena.retain(|&i| {
+                let i = i as usize;
+                let blocked = pre
+                    .get(i)
+                    .zip(tfar.get(i))
+                    .is_some_and(|(r, &tf)| pack_any(bvh, r, p, tf));
+                if blocked {
+                    if let Some(t) = tfar.get_mut(i) {
+                        *t = f32::NEG_INFINITY;
+                    }
+                }
+                !blocked
+            });
+            if w.arena.len() == before {
+                // Blocked none of this cluster: drop it until the walk finds an occluder.
+                w.last = None;
+            }
         }
         w.run::<COUNT, true>(bvh, params, c);
         for (r, &tf) in rays.iter_mut().zip(&w.tfar) {

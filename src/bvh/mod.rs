@@ -279,8 +279,9 @@ impl Bvh {
     /// `COUNT`.
     pub fn occluded_rays<const COUNT: bool>(&self, rays: &mut [Ray], c: &mut Counters) {
         let mut stack = single::new_stack();
+        let mut last = None;
         for r in rays {
-            single::occluded::<COUNT>(self, r, &mut stack, c);
+            single::occluded::<COUNT>(self, r, &mut stack, &mut last, c);
         }
     }
 

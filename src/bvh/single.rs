@@ -193,12 +193,54 @@ pub(crate) fn leaf_closest(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, best
     }
 }
 
-/// True if a triangle of leaf slot `child` lies in `(tnear, tfar]` of the ray.
+/// The pack (index into the packs) of leaf slot `child` holding a triangle in
+/// `(tnear, tfar]` of the ray, if any.
 #[inline(always)]
-pub(crate) fn leaf_any(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, tfar: f32) -> bool {
+pub(crate) fn leaf_any(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, tfar: f32) -> Option<u32> {
+    let p0 = (child & !LEAF_BIT) / 4;
     leaf_packs(bvh, child, count)
         .iter()
-        .any(|pk| pre.intersect4(pk, tfar).mask != 0)
+        .position(|pk| pre.intersect4(pk, tfar).mask != 0)
+        .map(|k| p0 + k as u32)
+}
+
+/// True if a triangle of pack `pack` lies in `(tnear, tfar]` of the ray (false for an index
+/// past the end).
+#[inline(always)]
+pub(crate) fn pack_any(bvh: &Bvh, pre: &RayPre, pack: u32, tfar: f32) -> bool {
+    bvh.packs
+        .get(pack as usize)
+        .is_some_and(|pk| pre.intersect4(pk, tfar).mask != 0)
+}
+
+/// The last occluder: the pack that blocked the previous occluded ray, tested first on the
+/// next one (the paper's candidate cache, for shadow rays). In cluster order neighbouring
+/// shadow rays share occluders, and a hit there ends the ray without a descent; a miss costs
+/// one four-triangle test. Occlusion is a yes/no answer, so testing an extra triangle first
+/// cannot change it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LastOccluder {
+    /// Which tree the pack index belongs to (its pack array's address).
+    tree: usize,
+    pack: u32,
+}
+
+impl LastOccluder {
+    /// The cached pack for `bvh`, if the cache holds one of this tree.
+    #[inline]
+    pub fn get(slot: &Option<LastOccluder>, bvh: &Bvh) -> Option<u32> {
+        slot.filter(|l| l.tree == bvh.packs.as_ptr() as usize)
+            .map(|l| l.pack)
+    }
+
+    /// Remembers `pack` of `bvh`.
+    #[inline]
+    pub fn set(slot: &mut Option<LastOccluder>, bvh: &Bvh, pack: u32) {
+        *slot = Some(LastOccluder {
+            tree: bvh.packs.as_ptr() as usize,
+            pack,
+        });
+    }
 }
 
 /// Closest-hit traversal of the subtree `start` for one prepared ray, improving `best`.
@@ -246,7 +288,8 @@ pub(crate) fn closest_from<const COUNT: bool>(
     }
 }
 
-/// Any-hit traversal of the subtree `start`: true if a triangle lies in `(tnear, tfar]`.
+/// Any-hit traversal of the subtree `start`: the pack of a triangle in `(tnear, tfar]`, if
+/// any.
 #[inline]
 pub(crate) fn any_from<const COUNT: bool>(
     bvh: &Bvh,
@@ -256,7 +299,7 @@ pub(crate) fn any_from<const COUNT: bool>(
     tfar: f32,
     stack: &mut Stack,
     c: &mut Counters,
-) -> bool {
+) -> Option<u32> {
     let mut sp = 0;
     let mut cur = start;
     loop {
@@ -264,8 +307,8 @@ pub(crate) fn any_from<const COUNT: bool>(
             if COUNT {
                 c.triangles_tested += cur.count as u64;
             }
-            if leaf_any(bvh, pre, cur.child, cur.count, tfar) {
-                return true;
+            if let Some(p) = leaf_any(bvh, pre, cur.child, cur.count, tfar) {
+                return Some(p);
             }
         } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
             if COUNT {
@@ -279,7 +322,7 @@ pub(crate) fn any_from<const COUNT: bool>(
             }
         }
         if sp == 0 {
-            return false;
+            return None;
         }
         sp -= 1;
         cur = stack[sp];
@@ -326,6 +369,7 @@ pub(crate) fn occluded<const COUNT: bool>(
     bvh: &Bvh,
     ray: &mut Ray,
     stack: &mut Stack,
+    last: &mut Option<LastOccluder>,
     c: &mut Counters,
 ) {
     if COUNT {
@@ -335,7 +379,20 @@ pub(crate) fn occluded<const COUNT: bool>(
         return;
     }
     let (pre, rb) = prepare(ray);
-    if any_from::<COUNT>(bvh, &pre, &rb, ROOT, ray.tfar, stack, c) {
+    if let Some(p) = LastOccluder::get(last, bvh) {
+        if COUNT {
+            c.triangles_tested += 4;
+        }
+        if pack_any(bvh, &pre, p, ray.tfar) {
+            ray.tfar = f32::NEG_INFINITY;
+            return;
+        }
+        // A miss drops the candidate until a descent finds the next occluder: in incoherent
+        // order the test would miss again, and a cached pack is then no longer in cache.
+        *last = None;
+    }
+    if let Some(p) = any_from::<COUNT>(bvh, &pre, &rb, ROOT, ray.tfar, stack, c) {
+        LastOccluder::set(last, bvh, p);
         ray.tfar = f32::NEG_INFINITY;
     }
 }
