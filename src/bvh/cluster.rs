@@ -244,21 +244,12 @@ impl Walk {
             // The eight lanes as two SSE halves.
             let half = |h: usize| {
                 let r = [ray(4 * h), ray(4 * h + 1), ray(4 * h + 2), ray(4 * h + 3)];
-                let col = |v: &[Vec4], k: usize| v.get(r[k]).copied().unwrap_or(Vec4::ZERO);
-                let o = Mat4::from_cols(
-                    col(&self.org_tnear, 0),
-                    col(&self.org_tnear, 1),
-                    col(&self.org_tnear, 2),
-                    col(&self.org_tnear, 3),
-                )
-                .transpose();
-                let iv = Mat4::from_cols(
-                    col(&self.inv, 0),
-                    col(&self.inv, 1),
-                    col(&self.inv, 2),
-                    col(&self.inv, 3),
-                )
-                .transpose();
+                // The four rays' vectors as columns, transposed: one row per component.
+                let rows = |v: &[Vec4]| {
+                    let col = |k: usize| v.get(r[k]).copied().unwrap_or(Vec4::ZERO);
+                    Mat4::from_cols(col(0), col(1), col(2), col(3)).transpose()
+                };
+                let (o, iv) = (rows(&self.org_tnear), rows(&self.inv));
                 let tf = |k: usize| self.tfar.get(r[k]).copied().unwrap_or(f32::NEG_INFINITY);
                 let inv = [iv.x_axis, iv.y_axis, iv.z_axis];
                 (
