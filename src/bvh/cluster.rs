@@ -15,8 +15,7 @@ use super::single::{
 };
 use super::tri::{Best, RayPre};
 use super::{
-    fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, EMPTY_CHILD,
-    LEAF_BIT, SLACK,
+    fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, LEAF_BIT, SLACK,
 };
 use crate::ray::{Ray, RayHit};
 use glam::{Mat4, Vec4};
@@ -237,7 +236,7 @@ impl Walk {
         // Children no ray of the cluster can enter are skipped for all rays.
         let live = match &self.frustum {
             Some(f) => f.children(node),
-            None => u32::MAX,
+            None => node.full_mask(),
         };
         for chunk in act.chunks(W) {
             let ray = |l: usize| chunk.get(l).map_or(filler, |&i| i as usize);
@@ -264,7 +263,7 @@ impl Walk {
             };
             let halves = [half(0), half(1)];
             for ci in 0..ARITY {
-                if node.child[ci] == EMPTY_CHILD || live & (1 << ci) == 0 {
+                if live & (1 << ci) == 0 {
                     continue;
                 }
                 let lo = [node.min_x[ci], node.min_y[ci], node.min_z[ci]];

@@ -7,7 +7,7 @@
 //! not only in real arithmetic: rounding to nearest is monotone, so the interval ends, formed
 //! with the same operations as the per-ray slab test, bracket every ray's rounded values.
 
-use super::{Node, RayBox, ARITY, EMPTY_CHILD, SLACK};
+use super::{lanes, Node, RayBox, ARITY, SLACK};
 use glam::Vec4;
 
 /// The interval ray bounding a set of rays.
@@ -73,9 +73,6 @@ impl Frustum {
     /// Mask of the non-empty children of `n` that some ray of the set may enter (a child
     /// outside the mask is entered by none).
     pub fn children(&self, n: &Node) -> u32 {
-        let lanes = |a: &[f32; ARITY], h: usize| {
-            Vec4::new(a[4 * h], a[4 * h + 1], a[4 * h + 2], a[4 * h + 3])
-        };
         let planes = [
             (&n.min_x, &n.max_x),
             (&n.min_y, &n.max_y),
@@ -106,11 +103,7 @@ impl Frustum {
             let t1 = (t1 * Vec4::splat(SLACK)).min(Vec4::splat(self.tfar));
             mask |= t0.cmple(t1).bitmask() << (4 * h);
         }
-        let mut full = 0;
-        for (i, &c) in n.child.iter().enumerate() {
-            full |= ((c != EMPTY_CHILD) as u32) << i;
-        }
-        mask & full
+        mask & n.full_mask()
     }
 }
 

@@ -89,6 +89,22 @@ impl Node {
             max: glam::Vec3::new(self.max_x[i], self.max_y[i], self.max_z[i]),
         }
     }
+
+    /// Bit `i` set for each non-empty child slot `i`.
+    #[inline(always)]
+    pub(crate) fn full_mask(&self) -> u32 {
+        let mut full = 0;
+        for (i, &c) in self.child.iter().enumerate() {
+            full |= ((c != EMPTY_CHILD) as u32) << i;
+        }
+        full
+    }
+}
+
+/// Slots `4h..4h + 4` of a per-child array as one SSE vector (the box tests run on halves).
+#[inline(always)]
+pub(crate) fn lanes(a: &[f32; ARITY], h: usize) -> glam::Vec4 {
+    glam::Vec4::new(a[4 * h], a[4 * h + 1], a[4 * h + 2], a[4 * h + 3])
 }
 
 /// Numbers describing a built BVH.

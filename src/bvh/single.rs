@@ -1,9 +1,7 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
 use super::tri::{Best, RayPre, Tri4};
-use super::{
-    ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, EMPTY_CHILD, LEAF_BIT, SLACK,
-};
+use super::{lanes, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK};
 use crate::ray::{Ray, RayHit};
 use glam::Vec4;
 
@@ -46,8 +44,6 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], 
         Vec4::splat(r.inv[2]),
     );
     let (tnear, tfar, slack) = (Vec4::splat(r.tnear), Vec4::splat(tfar), Vec4::splat(SLACK));
-    let lanes =
-        |a: &[f32; ARITY], h: usize| Vec4::new(a[L * h], a[L * h + 1], a[L * h + 2], a[L * h + 3]);
     let mut tn = [0f32; ARITY];
     let mut mask = 0;
     for h in 0..ARITY / L {
@@ -66,11 +62,7 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], 
         }
         mask |= t0.cmple(t1).bitmask() << (L * h);
     }
-    let mut full = 0;
-    for (i, &c) in n.child.iter().enumerate() {
-        full |= ((c != EMPTY_CHILD) as u32) << i;
-    }
-    (tn, mask & full)
+    (tn, mask & n.full_mask())
 }
 
 /// A traversal stack, allocated once per stream call and reused for every ray.
