@@ -243,19 +243,7 @@ fn scatter(
             });
         }
     }
-    let next = bsdf::sample(
-        mat,
-        wo,
-        ns,
-        ng,
-        outside,
-        rng.get(k, dim::BSDF_LOBE),
-        rng.get(k, dim::BSDF_U),
-        rng.get(k, dim::BSDF_V),
-    )
-    .map(|bs| {
-        let side = if bs.wi.dot(ng) > 0.0 { ng } else { -ng };
-        Ray::new(offset_origin(p, side), bs.wi, 0.0, f32::INFINITY, pixel)
-    });
+    let next = bsdf::sample_vertex(mat, wo, ns, ng, outside, &rng, k)
+        .map(|bs| bsdf::continuation_ray(p, ng, bs.wi, pixel));
     (next, shadow)
 }

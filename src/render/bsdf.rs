@@ -4,6 +4,9 @@
 //! where light comes from; all normalised. `n` is the shading normal turned to `wo`'s side.
 //! `value` returned by [`sample`] is `f * |cos| / pdf` (the throughput multiplier).
 
+use super::offset::offset_origin;
+use super::sampler::{dim, PathRng};
+use crate::ray::Ray;
 use crate::scene::{Material, MaterialKind};
 use glam::Vec3;
 use std::f32::consts::{FRAC_1_PI, PI};
@@ -96,6 +99,36 @@ pub fn eval(m: &Material, wo: Vec3, wi: Vec3, n: Vec3) -> (Vec3, f32) {
         }
         MaterialKind::Mirror | MaterialKind::Dielectric => (Vec3::ZERO, 0.0),
     }
+}
+
+/// [`sample`] with the BSDF dimensions of path vertex `k` of `rng`. Shared by the renderer and
+/// the benchmark workload so both draw the same continuation directions.
+pub fn sample_vertex(
+    m: &Material,
+    wo: Vec3,
+    n: Vec3,
+    ng: Vec3,
+    outside: bool,
+    rng: &PathRng,
+    k: u32,
+) -> Option<BsdfSample> {
+    sample(
+        m,
+        wo,
+        n,
+        ng,
+        outside,
+        rng.get(k, dim::BSDF_LOBE),
+        rng.get(k, dim::BSDF_U),
+        rng.get(k, dim::BSDF_V),
+    )
+}
+
+/// The continuation ray from hit point `p` along `wi`, its origin offset off the surface (of
+/// geometric normal `ng`) on the side `wi` leaves by.
+pub fn continuation_ray(p: Vec3, ng: Vec3, wi: Vec3, id: u32) -> Ray {
+    let side = if wi.dot(ng) > 0.0 { ng } else { -ng };
+    Ray::new(offset_origin(p, side), wi, 0.0, f32::INFINITY, id)
 }
 
 /// Samples an incident direction. `ng` is the geometric normal turned to `wo`'s side and

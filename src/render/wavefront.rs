@@ -17,7 +17,6 @@ use super::bsdf;
 use super::camera::Camera;
 use super::film::{Film, Layer};
 use super::light::{next_event, winding_normal, Lights};
-use super::offset::offset_origin;
 use super::sampler::{dim, PathRng};
 use crate::backend::{Backend, StreamKind};
 use crate::cluster::{Cluster, ClusterParams, Order, Ordering};
@@ -588,16 +587,7 @@ fn shade(ctx: &Ctx, path: &mut Path, rh: &RayHit, depth: u32) -> (Option<Ray>, O
         path: 0,
     });
     // BSDF sample: the continuation ray.
-    let Some(bs) = bsdf::sample(
-        mat,
-        wo,
-        ns,
-        ng,
-        outside,
-        rng.get(k, dim::BSDF_LOBE),
-        rng.get(k, dim::BSDF_U),
-        rng.get(k, dim::BSDF_V),
-    ) else {
+    let Some(bs) = bsdf::sample_vertex(mat, wo, ns, ng, outside, &rng, k) else {
         return (None, shadow);
     };
     let mut throughput = tp * bs.value;
@@ -618,7 +608,5 @@ fn shade(ctx: &Ctx, path: &mut Path, rh: &RayHit, depth: u32) -> (Option<Ray>, O
     }
     path.throughput = throughput;
     path.prev_pdf = bs.pdf;
-    let side = if bs.wi.dot(ng) > 0.0 { ng } else { -ng };
-    let next = Ray::new(offset_origin(p, side), bs.wi, 0.0, f32::INFINITY, 0);
-    (Some(next), shadow)
+    (Some(bsdf::continuation_ray(p, ng, bs.wi, 0)), shadow)
 }
