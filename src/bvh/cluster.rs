@@ -18,7 +18,7 @@ use super::{
     fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, LEAF_BIT, SLACK,
 };
 use crate::ray::{Ray, RayHit};
-use glam::{Mat4, Vec4};
+use wide::f32x8;
 
 /// Lanes of the box test.
 const W: usize = 8;
@@ -35,12 +35,11 @@ struct CEntry {
 struct Walk {
     pre: Vec<RayPre>,
     rb: Vec<RayBox>,
-    /// Per ray `(org, tnear)` and `(1 / dir, 0)`: two loads and a 4x4 transpose give four
-    /// rays' slab-test operands in SSE lanes (scalar gathers into arrays, read back as
+    /// Per ray `(org, tnear, 1 / dir, 0)`: one load per ray and an 8x8 transpose give eight
+    /// rays' slab-test operands in vector lanes (scalar gathers into arrays, read back as
     /// vectors, stalled on store forwarding). The entry past the last ray is a lane filler
     /// that never enters a box.
-    org_tnear: Vec<Vec4>,
-    inv: Vec<Vec4>,
+    ray8: Vec<f32x8>,
     /// Current end of each ray's interval: the closest hit so far, or `-inf` once occluded.
     tfar: Vec<f32>,
     best: Vec<Best>,
@@ -61,8 +60,7 @@ impl Walk {
         Walk {
             pre: Vec::with_capacity(n),
             rb: Vec::with_capacity(n),
-            org_tnear: Vec::with_capacity(n + 1),
-            inv: Vec::with_capacity(n + 1),
+            ray8: Vec::with_capacity(n + 1),
             tfar: Vec::with_capacity(n + 1),
             best: Vec::new(),
             arena: Vec::with_capacity(4 * n),
@@ -80,8 +78,7 @@ impl Walk {
     fn reset(&mut self, n: usize) {
         self.pre.clear();
         self.rb.clear();
-        self.org_tnear.clear();
-        self.inv.clear();
+        self.ray8.clear();
         self.tfar.clear();
         self.best.clear();
         self.arena.clear();
@@ -97,10 +94,9 @@ impl Walk {
     fn push_ray(&mut self, r: &Ray, i: usize) {
         let (pre, rb) = prepare(r);
         self.pre.push(pre);
-        self.org_tnear
-            .push(Vec4::new(rb.org[0], rb.org[1], rb.org[2], rb.tnear));
-        self.inv
-            .push(Vec4::new(rb.inv[0], rb.inv[1], rb.inv[2], 0.0));
+        let ([x, y, z], [a, b, c]) = (rb.org, rb.inv);
+        self.ray8
+            .push(f32x8::new([x, y, z, rb.tnear, a, b, c, 0.0]));
         self.rb.push(rb);
         self.tfar.push(r.tfar);
         if !ray_is_bad(r) {
@@ -123,8 +119,8 @@ impl Walk {
                 .filter_map(|&i| Some((self.rb.get(i as usize)?, *self.tfar.get(i as usize)?))),
         );
         // The lane filler: `tfar = -inf` fails every box.
-        self.org_tnear.push(Vec4::ZERO);
-        self.inv.push(Vec4::ONE);
+        self.ray8
+            .push(f32x8::new([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0]));
         self.tfar.push(f32::NEG_INFINITY);
         self.stack.push(CEntry {
             child: 0,
@@ -240,52 +236,37 @@ impl Walk {
         };
         for chunk in act.chunks(W) {
             let ray = |l: usize| chunk.get(l).map_or(filler, |&i| i as usize);
-            // The eight lanes as two SSE halves.
-            let half = |h: usize| {
-                let r = [ray(4 * h), ray(4 * h + 1), ray(4 * h + 2), ray(4 * h + 3)];
-                // The four rays' vectors as columns, transposed: one row per component.
-                let rows = |v: &[Vec4]| {
-                    let col = |k: usize| v.get(r[k]).copied().unwrap_or(Vec4::ZERO);
-                    Mat4::from_cols(col(0), col(1), col(2), col(3)).transpose()
-                };
-                let (o, iv) = (rows(&self.org_tnear), rows(&self.inv));
-                let tf = |k: usize| self.tfar.get(r[k]).copied().unwrap_or(f32::NEG_INFINITY);
-                let inv = [iv.x_axis, iv.y_axis, iv.z_axis];
-                (
-                    [o.x_axis, o.y_axis, o.z_axis],
-                    inv,
-                    // `1 / dir < 0` picks the same planes as the single-ray sign test: the
-                    // two differ only for `inv = -0`, where both planes give the same zero.
-                    inv.map(|x| x.cmplt(Vec4::ZERO)),
-                    o.w_axis,
-                    Vec4::new(tf(0), tf(1), tf(2), tf(3)),
-                )
-            };
-            let halves = [half(0), half(1)];
+            // Eight rays' records as rows, transposed: one vector per component, a lane per ray.
+            let [ox, oy, oz, tn, ix, iy, iz, _] = f32x8::transpose(std::array::from_fn(|l| {
+                self.ray8.get(ray(l)).copied().unwrap_or(f32x8::ZERO)
+            }));
+            let (o, inv) = ([ox, oy, oz], [ix, iy, iz]);
+            // `1 / dir < 0` picks the same planes as the single-ray sign test: the two differ
+            // only for `inv = -0`, where both planes give the same zero.
+            let neg = inv.map(|x| x.simd_lt(f32x8::ZERO));
+            let tf = f32x8::new(std::array::from_fn(|l| {
+                self.tfar.get(ray(l)).copied().unwrap_or(f32::NEG_INFINITY)
+            }));
             for ci in 0..ARITY {
                 if live & (1 << ci) == 0 {
                     continue;
                 }
                 let lo = [node.min_x[ci], node.min_y[ci], node.min_z[ci]];
                 let hi = [node.max_x[ci], node.max_y[ci], node.max_z[ci]];
-                let mut hits = 0u32;
-                let mut mn = Vec4::INFINITY;
-                for (h, (o, inv, neg, tn, tf)) in halves.iter().enumerate() {
-                    let mut t0 = *tn;
-                    let mut t1 = Vec4::INFINITY;
-                    // Same operations and operand order as the single-ray test.
-                    for a in [2, 1, 0] {
-                        let (l, u) = (Vec4::splat(lo[a]), Vec4::splat(hi[a]));
-                        let near = Vec4::select(neg[a], u, l);
-                        let far = Vec4::select(neg[a], l, u);
-                        t0 = ((near - o[a]) * inv[a]).max(t0);
-                        t1 = ((far - o[a]) * inv[a]).min(t1);
-                    }
-                    let t1 = (t1 * Vec4::splat(SLACK)).min(*tf);
-                    let hit = t0.cmple(t1);
-                    hits |= hit.bitmask() << (4 * h);
-                    mn = Vec4::select(hit, t0, Vec4::INFINITY).min(mn);
+                let mut t0 = tn;
+                let mut t1 = f32x8::INFINITY;
+                // Same operations and operand order as the single-ray test.
+                for a in [2, 1, 0] {
+                    let (l, u) = (f32x8::splat(lo[a]), f32x8::splat(hi[a]));
+                    let near = neg[a].select(u, l);
+                    let far = neg[a].select(l, u);
+                    t0 = ((near - o[a]) * inv[a]).fast_max(t0);
+                    t1 = ((far - o[a]) * inv[a]).fast_min(t1);
                 }
+                let t1 = (t1 * f32x8::splat(SLACK)).fast_min(tf);
+                let hit = t0.simd_le(t1);
+                let hits = hit.to_bitmask();
+                let mn = hit.select(t0, f32x8::INFINITY).to_array();
                 let buf = &mut self.bufs[ci];
                 let mut k = cnt[ci];
                 for (l, &i) in chunk.iter().enumerate() {
@@ -293,7 +274,7 @@ impl Walk {
                     k += (hits >> l) as usize & 1;
                 }
                 cnt[ci] = k;
-                tmin[ci] = fmin(mn.min_element(), tmin[ci]);
+                tmin[ci] = mn.iter().fold(tmin[ci], |m, &x| fmin(x, m));
             }
         }
         // Push the children farthest first, so the nearest is walked next.

@@ -1,17 +1,14 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
 use super::tri::{Best, RayPre, Tri4};
-use super::{lanes, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK};
+use super::{ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK};
 use crate::ray::{Ray, RayHit};
-use glam::Vec4;
+use wide::f32x8;
 
 /// Traversal stack depth: the build bounds the binary depth to 72 (40 SAH levels, then
 /// median splits of at most 2^32 references), every wide node on a root-to-leaf path
 /// consumes at least one binary level and pushes at most `ARITY - 1` entries.
 pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
-
-/// Lanes of the box test's vectors.
-const L: usize = 4;
 
 /// Entry and exit distances of `r` into the child boxes of `n`, clipped to `[tnear, tfar]`
 /// (exit widened by [`SLACK`]), and the mask of the non-empty children hit
@@ -33,35 +30,22 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], 
     } else {
         (&n.min_z, &n.max_z)
     };
-    let (ox, oy, oz) = (
-        Vec4::splat(r.org[0]),
-        Vec4::splat(r.org[1]),
-        Vec4::splat(r.org[2]),
-    );
-    let (ix, iy, iz) = (
-        Vec4::splat(r.inv[0]),
-        Vec4::splat(r.inv[1]),
-        Vec4::splat(r.inv[2]),
-    );
-    let (tnear, tfar, slack) = (Vec4::splat(r.tnear), Vec4::splat(tfar), Vec4::splat(SLACK));
-    let mut tn = [0f32; ARITY];
-    let mut mask = 0;
-    for h in 0..ARITY / L {
-        let x0 = (lanes(nx, h) - ox) * ix;
-        let y0 = (lanes(ny, h) - oy) * iy;
-        let z0 = (lanes(nz, h) - oz) * iz;
-        let x1 = (lanes(fx, h) - ox) * ix;
-        let y1 = (lanes(fy, h) - oy) * iy;
-        let z1 = (lanes(fz, h) - oz) * iz;
-        // `max`/`min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane, direction
-        // parallel) sits in the first operand and is ignored.
-        let t0 = x0.max(y0.max(z0.max(tnear)));
-        let t1 = (x1.min(y1.min(z1.min(Vec4::INFINITY))) * slack).min(tfar);
-        if let Some(d) = tn.get_mut(L * h..L * h + L) {
-            d.copy_from_slice(&t0.to_array());
-        }
-        mask |= t0.cmple(t1).bitmask() << (L * h);
-    }
+    let v = |a: &[f32; ARITY]| f32x8::new(*a);
+    let s = f32x8::splat;
+    let (ox, oy, oz) = (s(r.org[0]), s(r.org[1]), s(r.org[2]));
+    let (ix, iy, iz) = (s(r.inv[0]), s(r.inv[1]), s(r.inv[2]));
+    let x0 = (v(nx) - ox) * ix;
+    let y0 = (v(ny) - oy) * iy;
+    let z0 = (v(nz) - oz) * iz;
+    let x1 = (v(fx) - ox) * ix;
+    let y1 = (v(fy) - oy) * iy;
+    let z1 = (v(fz) - oz) * iz;
+    // `fast_max`/`fast_min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane,
+    // direction parallel) sits in the first operand and is ignored.
+    let t0 = x0.fast_max(y0.fast_max(z0.fast_max(s(r.tnear))));
+    let t1 = (x1.fast_min(y1.fast_min(z1.fast_min(s(f32::INFINITY)))) * s(SLACK)).fast_min(s(tfar));
+    let tn = t0.to_array();
+    let mask = t0.simd_le(t1).to_bitmask();
     (tn, mask & n.full_mask())
 }
 
