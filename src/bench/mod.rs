@@ -17,7 +17,7 @@ pub mod run;
 pub mod workload;
 
 pub use engines::{BackendKind, Engine, Engines};
-pub use report::{BenchReport, ComboResult, StreamInfo, SweepPoint, SweepResult};
+pub use report::{BenchReport, ClusterShape, ComboResult, StreamInfo, SweepPoint, SweepResult};
 pub use run::{
     all_combos, order_stream, order_stream_into, run, trace_timed, BenchConfig, Combo,
     OrderedStream, Records, SweepParam, WorkBuffers,

@@ -164,6 +164,17 @@ pub struct SweepPoint {
     pub results: Vec<SweepResult>,
 }
 
+/// A clustered order's shape as reported.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClusterShape {
+    /// Epsilon, degrees.
+    pub angle: f64,
+    /// Origin cells per axis (0 = derived from the stream size).
+    pub cells: u32,
+    /// Largest cluster.
+    pub max_cluster: u32,
+}
+
 /// The whole report (`clustray bench --json`).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct BenchReport {
@@ -187,6 +198,10 @@ pub struct BenchReport {
     pub cluster_cells: u32,
     /// Largest cluster.
     pub max_cluster: u32,
+    /// The BVH backend's clustered-order shape, when it differs from the fields above
+    /// (absent in reports written before per-backend shapes).
+    #[serde(default)]
+    pub bvh_cluster: Option<ClusterShape>,
     /// Seconds to load the scene.
     pub load_s: f64,
     /// Seconds to build the Embree scene.
@@ -218,10 +233,17 @@ impl BenchReport {
 
     /// The readable terminal table.
     pub fn table(&self) -> String {
+        let cells = |c: u32| {
+            if c == 0 {
+                "auto".to_string()
+            } else {
+                c.to_string()
+            }
+        };
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "scene {} ({} triangles): {} rays ({}), {} reps, epsilon {} deg, cells {}",
+            "scene {} ({} triangles): {} rays ({}), {} reps, epsilon {} deg, cells {}, max {}{}",
             self.scene,
             self.triangles,
             self.rays,
@@ -232,10 +254,16 @@ impl BenchReport {
                 .join(", "),
             self.reps,
             self.cluster_angle,
-            if self.cluster_cells == 0 {
-                "auto".to_string()
-            } else {
-                self.cluster_cells.to_string()
+            cells(self.cluster_cells),
+            self.max_cluster,
+            match self.bvh_cluster {
+                Some(b) => format!(
+                    " (bvh: epsilon {} deg, cells {}, max {})",
+                    b.angle,
+                    cells(b.cells),
+                    b.max_cluster
+                ),
+                None => String::new(),
             }
         );
         let _ = writeln!(

@@ -66,8 +66,11 @@ pub struct BenchConfig {
     pub threads: Vec<usize>,
     /// Timed repetitions per combination.
     pub reps: usize,
-    /// Clustering knobs of the clustered order.
+    /// Clustering knobs of the clustered order for Embree (and the sweeps' base).
     pub cluster: ClusterParams,
+    /// Clustering knobs of the BVH backend's clustered order (its own default shape,
+    /// [`ClusterParams::for_bvh`]); the BVH rows of every order are cut with these.
+    pub bvh_cluster: ClusterParams,
     /// Backends to compare.
     pub backends: Vec<BackendKind>,
     /// Restrict the main table to these combinations (`None` = every combination).
@@ -314,10 +317,25 @@ pub fn run(
         .clone()
         .unwrap_or_else(|| all_combos(&cfg.backends));
     combos.retain(|c| c.engine.is_none_or(|e| engines.has(e)));
-    let orders: Vec<Order> = Order::ALL
-        .into_iter()
-        .filter(|o| combos.iter().any(|c| c.order == *o))
-        .collect();
+    // Each backend orders with its own cluster shape: one ordering per (order, shape) used.
+    let shape = |c: &Combo| match c.engine {
+        Some(e) if e.backend() == BackendKind::Bvh => cfg.bvh_cluster,
+        _ => cfg.cluster,
+    };
+    let mut orders: Vec<(Order, ClusterParams)> = Vec::new();
+    for o in Order::ALL {
+        for c in combos.iter().filter(|c| c.order == o) {
+            if !orders.contains(&(o, shape(c))) {
+                orders.push((o, shape(c)));
+            }
+        }
+    }
+    let order_of = |c: &Combo| {
+        orders
+            .iter()
+            .position(|&(o, p)| o == c.order && p == shape(c))
+            .unwrap_or(0)
+    };
     let reps = cfg.reps.max(1);
 
     for &threads in &cfg.threads {
@@ -328,20 +346,13 @@ pub fn run(
             let mut trace_t: Vec<Vec<f64>> = vec![Vec::new(); combos.len()];
             let mut work = WorkBuffers::default();
             for _rep in 0..reps {
-                for (oi, &order) in orders.iter().enumerate() {
-                    let s = order_all(
-                        workload,
-                        order,
-                        &cfg.cluster,
-                        bounds,
-                        cfg.seed,
-                        &mut ordered[oi],
-                    );
+                for (oi, (order, params)) in orders.iter().enumerate() {
+                    let s = order_all(workload, *order, params, bounds, cfg.seed, &mut ordered[oi]);
                     order_t[oi].push(s);
                 }
                 for (ci, c) in combos.iter().enumerate() {
                     let Some(engine) = c.engine else { continue };
-                    let oi = orders.iter().position(|o| *o == c.order).unwrap_or(0);
+                    let oi = order_of(c);
                     let streams = &ordered[oi];
                     let s: f64 = streams
                         .iter()
@@ -355,7 +366,7 @@ pub fn run(
                 .enumerate()
                 .filter_map(|(ci, c)| {
                     let engine = c.engine?;
-                    let oi = orders.iter().position(|o| *o == c.order).unwrap_or(0);
+                    let oi = order_of(c);
                     let streams = &ordered[oi];
                     let (tmed, tmin, tmax) = median_min_max(&trace_t[ci]);
                     let (omed, _, _) = median_min_max(&order_t[oi]);

@@ -4,8 +4,8 @@
 use super::CliError;
 use clap::Args;
 use clustray::bench::{
-    all_combos, plot, run, BackendKind, BenchConfig, BenchReport, Combo, Engines, SweepParam,
-    Workload, WorkloadParams,
+    all_combos, plot, run, BackendKind, BenchConfig, BenchReport, ClusterShape, Combo, Engines,
+    SweepParam, Workload, WorkloadParams,
 };
 use clustray::cluster::{ClusterParams, Order};
 use clustray::embree::Device;
@@ -61,15 +61,17 @@ pub struct BenchArgs {
     /// Backends to compare, comma-separated: embree, bvh.
     #[arg(long, value_delimiter = ',', default_value = "embree,bvh")]
     pub backend: Vec<String>,
-    /// Direction-cell width epsilon in degrees, (0, 90].
-    #[arg(long, default_value_t = 10.0)]
-    pub cluster_angle: f32,
-    /// Origin grid cells per axis (0 = derive from the ray count).
-    #[arg(long, default_value_t = 0)]
-    pub cluster_cells: u32,
-    /// Largest cluster; larger ones are split.
-    #[arg(long, default_value_t = 1024)]
-    pub max_cluster: u32,
+    /// Direction-cell width epsilon in degrees, (0, 90], for every backend's clustered order
+    /// [default: 10 for embree, 45 for bvh].
+    #[arg(long)]
+    pub cluster_angle: Option<f32>,
+    /// Origin grid cells per axis, 0 = derive from the ray count [default: 0 for embree, 8
+    /// for bvh].
+    #[arg(long)]
+    pub cluster_cells: Option<u32>,
+    /// Largest cluster; larger ones are split [default: 1024 for embree, 4096 for bvh].
+    #[arg(long)]
+    pub max_cluster: Option<u32>,
     /// Time only ORDER,BACKEND[,MODE] (e.g. `clustered,bvh,cluster`); BACKEND `none` orders
     /// but traces nothing (the cache-profiling baseline).
     #[arg(long, value_delimiter = ',')]
@@ -177,13 +179,13 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
             a.scale
         )));
     }
-    let cluster = ClusterParams {
-        angle_deg: a.cluster_angle,
-        cells: a.cluster_cells,
-        max_cluster: a.max_cluster,
-        ..ClusterParams::default()
-    };
+    let knobs = |base: ClusterParams| base.with(a.cluster_angle, a.cluster_cells, a.max_cluster);
+    let (cluster, bvh_cluster) = (
+        knobs(ClusterParams::default()),
+        knobs(ClusterParams::for_bvh()),
+    );
     cluster.validate().map_err(CliError::usage)?;
+    bvh_cluster.validate().map_err(CliError::usage)?;
     let only = parse_only(&a.only, &backends)?;
     if !a.ladder.is_empty() && a.plot.is_none() {
         return Err(CliError::usage("--ladder needs --plot DIR"));
@@ -223,6 +225,7 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
         threads,
         reps: a.reps,
         cluster,
+        bvh_cluster,
         backends: backends.clone(),
         only,
         count: !a.no_count,
@@ -373,6 +376,11 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         cluster_angle: cfg.cluster.angle_deg as f64,
         cluster_cells: cfg.cluster.cells,
         max_cluster: cfg.cluster.max_cluster,
+        bvh_cluster: Some(ClusterShape {
+            angle: cfg.bvh_cluster.angle_deg as f64,
+            cells: cfg.bvh_cluster.cells,
+            max_cluster: cfg.bvh_cluster.max_cluster,
+        }),
         load_s,
         embree_build_s: engines.embree_build_s,
         bvh_build_s: engines.bvh_build_s,

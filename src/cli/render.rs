@@ -32,15 +32,16 @@ pub struct RenderArgs {
     /// Ray order of every depth: generation, random or clustered.
     #[arg(long, default_value = "clustered")]
     pub order: Order,
-    /// Direction-cell width epsilon in degrees, (0, 90].
-    #[arg(long, default_value_t = 10.0)]
-    pub cluster_angle: f32,
-    /// Origin grid cells per axis (0 = derive from the ray count).
-    #[arg(long, default_value_t = 0)]
-    pub cluster_cells: u32,
-    /// Largest cluster; larger ones are split.
-    #[arg(long, default_value_t = 1024)]
-    pub max_cluster: u32,
+    /// Direction-cell width epsilon in degrees, (0, 90] [default: 10; 45 with --backend bvh].
+    #[arg(long)]
+    pub cluster_angle: Option<f32>,
+    /// Origin grid cells per axis, 0 = derive from the ray count [default: 0; 8 with
+    /// --backend bvh].
+    #[arg(long)]
+    pub cluster_cells: Option<u32>,
+    /// Largest cluster; larger ones are split [default: 1024; 4096 with --backend bvh].
+    #[arg(long)]
+    pub max_cluster: Option<u32>,
     /// Tracing backend: embree or bvh (clustray's own BVH).
     #[arg(long, default_value = "embree")]
     pub backend: String,
@@ -111,13 +112,13 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         spp: a.spp,
         max_depth: a.max_depth,
         order: a.order,
-        cluster: ClusterParams {
-            angle_deg: a.cluster_angle,
-            cells: a.cluster_cells,
-            max_cluster: a.max_cluster,
-            // Small clusters are merged up to 16 rays, never past the maximum.
-            min_cluster: ClusterParams::default().min_cluster.min(a.max_cluster),
-        },
+        // Each backend's own default shape; the knobs given replace its values.
+        cluster: if a.backend == "bvh" {
+            ClusterParams::for_bvh()
+        } else {
+            ClusterParams::default()
+        }
+        .with(a.cluster_angle, a.cluster_cells, a.max_cluster),
         seed: a.seed,
         max_paths: a.max_paths,
         ..RenderSettings::default()

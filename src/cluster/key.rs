@@ -29,6 +29,40 @@ impl Default for ClusterParams {
 }
 
 impl ClusterParams {
+    /// The default shape for clustray's BVH backend: fewer, larger clusters (45-degree
+    /// direction cells, 8 origin cells per axis, up to 4096 rays). The BVH's cluster walk
+    /// loads each node once for all rays of a cluster, so it gains with cluster size, while
+    /// Embree's defaults (10 degrees, ~64 rays per origin cell, up to 1024) were chosen for its
+    /// per-ray and stream calls. Measured on 2M and 4M triangles (`clustray bench`, diffuse
+    /// bounce and shadow rays): BVH cluster walk 0.83-0.93x -> 0.94-1.02x of Embree random
+    /// order (tracing only), node fetches 51-53% -> 35-40% of single-ray visits; Embree's
+    /// clustered rows were unchanged within noise with either shape.
+    pub fn for_bvh() -> ClusterParams {
+        ClusterParams {
+            angle_deg: 45.0,
+            cells: 8,
+            max_cluster: 4096,
+            ..ClusterParams::default()
+        }
+    }
+
+    /// These knobs with the explicitly given ones replaced (the rest keep `self`'s values);
+    /// the merge limit stays at most the maximum.
+    pub fn with(
+        self,
+        angle_deg: Option<f32>,
+        cells: Option<u32>,
+        max_cluster: Option<u32>,
+    ) -> Self {
+        let max_cluster = max_cluster.unwrap_or(self.max_cluster);
+        ClusterParams {
+            angle_deg: angle_deg.unwrap_or(self.angle_deg),
+            cells: cells.unwrap_or(self.cells),
+            max_cluster,
+            min_cluster: self.min_cluster.min(max_cluster),
+        }
+    }
+
     /// Checks the knobs, naming the bad value.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.angle_deg.is_finite() && self.angle_deg > 0.0 && self.angle_deg <= 90.0) {
@@ -195,6 +229,19 @@ impl KeyBuilder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn given_knobs_replace_the_base_shape_and_merging_stays_below_the_maximum() {
+        let b = ClusterParams::for_bvh();
+        assert_ne!(b, ClusterParams::default());
+        assert_eq!(b.with(None, None, None), b);
+        let p = b.with(Some(20.0), None, Some(8));
+        assert_eq!((p.angle_deg, p.cells, p.max_cluster), (20.0, b.cells, 8));
+        assert_eq!(p.min_cluster, 8, "merge limit clamped to the maximum");
+        assert!(b.validate().is_ok() && p.validate().is_ok());
+        let q = ClusterParams::default().with(None, Some(3), None);
+        assert_eq!((q.angle_deg, q.cells, q.max_cluster), (10.0, 3, 1024));
+    }
 
     #[test]
     fn direction_cells_cover_epsilon() {
