@@ -16,7 +16,7 @@ use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
 use clustray::backend::{Backend, StreamKind};
 use clustray::bvh::{Bvh, ClusterParams, Counters};
-use clustray::embree::Device;
+use clustray::embree::{BuildQuality, Device};
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::{load_obj, Aabb, LoadOptions, Mesh};
 use glam::Vec3;
@@ -399,7 +399,16 @@ fn perf(n: usize, only: &str, threads: bool) {
         };
         let mut rays = bounce_rays(&bvh, m, eye, n, 7);
         shuffle(&mut rays, 8);
-        let emb = EmbreeBackend::new(&dev, m, EmbreeMode::Single).expect("embree");
+        // EMBREE_QUALITY=medium: Embree without its spatial splits (a diagnostic of tree
+        // quality; every reported number uses high, as the renderer does).
+        let quality = match std::env::var("EMBREE_QUALITY").as_deref() {
+            Ok("medium") => BuildQuality::Medium,
+            Ok("low") => BuildQuality::Low,
+            _ => BuildQuality::High,
+        };
+        println!("  embree build quality {quality:?}");
+        let emb =
+            EmbreeBackend::with_quality(&dev, m, EmbreeMode::Single, quality).expect("embree");
         let be_single = BvhBackend::from_bvh(bvh.clone(), BvhMode::Single);
         let be_cluster =
             BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster).with_cluster_params(params);

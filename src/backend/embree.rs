@@ -65,7 +65,18 @@ pub struct EmbreeBackend {
 impl EmbreeBackend {
     /// Builds an Embree scene (high quality) over `mesh` on `device`.
     pub fn new(device: &Device, mesh: &Mesh, mode: EmbreeMode) -> Result<Self, EmbreeError> {
-        let mut b = SceneBuilder::new(device, BuildQuality::High, SceneFlags::default())?;
+        EmbreeBackend::with_quality(device, mesh, mode, BuildQuality::High)
+    }
+
+    /// Builds an Embree scene of the given build quality (`High` is what the renderer and the
+    /// benchmarks use; `Medium` leaves out Embree's spatial splits, for comparing trees).
+    pub fn with_quality(
+        device: &Device,
+        mesh: &Mesh,
+        mode: EmbreeMode,
+        quality: BuildQuality,
+    ) -> Result<Self, EmbreeError> {
+        let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
         b.attach_triangles(&mesh.positions, &mesh.indices)?;
         Ok(EmbreeBackend {
             scene: b.commit()?,
