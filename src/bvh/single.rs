@@ -120,29 +120,29 @@ pub(crate) fn order_children(
         push(bvh, stack, sp, entry(n, tn, b));
         return entry(n, tn, a);
     }
-    let mut e = [Entry::default(); ARITY];
-    let mut k = 0;
-    let mut m = mask;
+    // Three or more: the nearest is walked next and the second nearest pushed last (popped
+    // next); the others are pushed in slot order below them. A full sort cost more than the
+    // few extra visits it saves.
+    let (mut near, mut second) = if tn[i1] < tn[i0] { (i1, i0) } else { (i0, i1) };
+    let mut m = m1 & (m1 - 1);
     while m != 0 {
         let i = m.trailing_zeros() as usize % ARITY;
         m &= m - 1;
-        e[k % ARITY] = entry(n, tn, i);
-        k += 1;
-    }
-    // Insertion sort by decreasing entry distance.
-    for i in 1..k {
-        let x = e[i];
-        let mut j = i;
-        while j > 0 && e[j - 1].t < x.t {
-            e[j] = e[j - 1];
-            j -= 1;
+        if tn[i] < tn[near] {
+            second = near;
+            near = i;
+        } else if tn[i] < tn[second] {
+            second = i;
         }
-        e[j] = x;
     }
-    for x in &e[..k - 1] {
-        push(bvh, stack, sp, *x);
+    let mut m = mask & !(1 << near) & !(1 << second);
+    while m != 0 {
+        let i = m.trailing_zeros() as usize % ARITY;
+        m &= m - 1;
+        push(bvh, stack, sp, entry(n, tn, i));
     }
-    e[k - 1]
+    push(bvh, stack, sp, entry(n, tn, second));
+    entry(n, tn, near)
 }
 
 /// The packs of leaf slot `child` holding `count` triangles.
