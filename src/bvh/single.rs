@@ -145,6 +145,35 @@ pub(crate) fn order_children(
     entry(n, tn, near)
 }
 
+/// Any-hit order: the nearest child next, the others pushed in slot order (which occluder is
+/// found first does not matter, only how soon).
+#[inline(always)]
+fn order_any(
+    bvh: &Bvh,
+    n: &Node,
+    tn: &[f32; ARITY],
+    mask: u32,
+    stack: &mut Stack,
+    sp: &mut usize,
+) -> Entry {
+    let mut near = mask.trailing_zeros() as usize % ARITY;
+    let mut m = mask & mask.wrapping_sub(1);
+    while m != 0 {
+        let i = m.trailing_zeros() as usize % ARITY;
+        m &= m - 1;
+        if tn[i] < tn[near] {
+            near = i;
+        }
+    }
+    let mut m = mask & !(1 << near);
+    while m != 0 {
+        let i = m.trailing_zeros() as usize % ARITY;
+        m &= m - 1;
+        push(bvh, stack, sp, entry(n, tn, i));
+    }
+    entry(n, tn, near)
+}
+
 /// The packs of leaf slot `child` holding `count` triangles.
 #[inline(always)]
 fn leaf_packs(bvh: &Bvh, child: u32, count: u32) -> &[Tri4] {
@@ -293,7 +322,7 @@ pub(crate) fn any_from<const COUNT: bool>(
             }
             let (tn, m) = node_distances(n, rb, tfar);
             if m != 0 {
-                cur = order_children(bvh, n, &tn, m, stack, &mut sp);
+                cur = order_any(bvh, n, &tn, m, stack, &mut sp);
                 continue;
             }
         }
