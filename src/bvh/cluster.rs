@@ -23,6 +23,24 @@ use wide::f32x8;
 /// Lanes of the box test.
 const W: usize = 8;
 
+/// For each 8-bit lane mask, its set lanes in increasing order, padded with lane 0.
+static COMPACT: [[u8; W]; 256] = {
+    let mut t = [[0u8; W]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut l, mut k) = (0, 0);
+        while l < W {
+            if m & (1 << l) != 0 {
+                t[m][k] = l as u8;
+                k += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
 #[derive(Clone, Copy)]
 struct CEntry {
     child: u32,
@@ -267,13 +285,17 @@ impl Walk {
                 let hit = t0.simd_le(t1);
                 let hits = hit.to_bitmask();
                 let mn = hit.select(t0, f32x8::INFINITY).to_array();
+                // The hit lanes' ray indices, in lane order, by table: eight independent
+                // stores (the rest past the new end are overwritten later), no carried count.
                 let buf = &mut self.bufs[ci];
-                let mut k = cnt[ci];
-                for (l, &i) in chunk.iter().enumerate() {
-                    buf[k] = i;
-                    k += (hits >> l) as usize & 1;
+                let k = cnt[ci];
+                let lanes = &COMPACT[(hits & 0xff) as usize];
+                if let Some(dst) = buf.get_mut(k..k + W) {
+                    for (d, &l) in dst.iter_mut().zip(lanes) {
+                        *d = chunk.get(l as usize).copied().unwrap_or(0);
+                    }
                 }
-                cnt[ci] = k;
+                cnt[ci] = k + (hits & 0xff).count_ones() as usize;
                 tmin[ci] = mn.iter().fold(tmin[ci], |m, &x| fmin(x, m));
             }
         }
