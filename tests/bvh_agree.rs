@@ -441,3 +441,18 @@ fn last_occluder_cache_never_changes_an_answer() {
         rays.len()
     );
 }
+
+/// The answer must not depend on the order the tree is walked in. A box's computed entry
+/// distance can exceed the computed `t` of a hit on its face; culling boxes against the
+/// closest hit itself then made the single-ray walk and the cluster walk (which visit
+/// children in different orders) disagree on a few conference-room rays in 100k (the
+/// culling bound is now widened, `bvh::cull_bound`).
+#[test]
+fn walk_order_never_changes_a_closest_hit() {
+    let m = shared_scene("conference.zip", "conference.obj");
+    let bvh = Bvh::build(&m);
+    let mut rays = bounce_rays(&bvh, &m, 60_000, 41);
+    rays.extend(random_rays(&m, 40_000, 42));
+    sort_clustered(&mut rays, m.bounds(), 4, 3);
+    cluster_equals_single("conference bounce+random", &m, &rays, 512);
+}

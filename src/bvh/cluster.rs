@@ -15,7 +15,8 @@ use super::single::{
 };
 use super::tri::{Best, RayPre};
 use super::{
-    fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, LEAF_BIT, SLACK,
+    cull_bound, fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, LEAF_BIT,
+    SLACK,
 };
 use crate::ray::{Ray, RayHit};
 use wide::f32x8;
@@ -131,11 +132,12 @@ impl Walk {
         if self.arena.is_empty() {
             return;
         }
-        self.frustum = Frustum::of(
-            self.arena
-                .iter()
-                .filter_map(|&i| Some((self.rb.get(i as usize)?, *self.tfar.get(i as usize)?))),
-        );
+        self.frustum = Frustum::of(self.arena.iter().filter_map(|&i| {
+            Some((
+                self.rb.get(i as usize)?,
+                cull_bound(*self.tfar.get(i as usize)?),
+            ))
+        }));
         // The lane filler: `tfar = -inf` fails every box.
         self.ray8
             .push(f32x8::new([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0]));
@@ -263,7 +265,7 @@ impl Walk {
             // only for `inv = -0`, where both planes give the same zero.
             let neg = inv.map(|x| x.simd_lt(f32x8::ZERO));
             let tf = f32x8::new(std::array::from_fn(|l| {
-                self.tfar.get(ray(l)).copied().unwrap_or(f32::NEG_INFINITY)
+                cull_bound(self.tfar.get(ray(l)).copied().unwrap_or(f32::NEG_INFINITY))
             }));
             for ci in 0..ARITY {
                 if live & (1 << ci) == 0 {

@@ -156,7 +156,9 @@ mod tests {
                     (RayBox::new(o, d, 0.0), g.r(0.5, 10.0))
                 })
                 .collect();
-            let f = Frustum::of(rays.iter().map(|(r, t)| (r, *t))).expect("one octant");
+            // As the cluster walk builds it: on the bound the box tests compare against.
+            let f = Frustum::of(rays.iter().map(|(r, t)| (r, crate::bvh::cull_bound(*t))))
+                .expect("one octant");
             let mut n = Node::EMPTY;
             for i in 0..ARITY {
                 let lo = [0, 1, 2].map(|a| c[a] + g.r(-1.5, 1.0));

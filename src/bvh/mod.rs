@@ -335,6 +335,25 @@ pub(crate) fn fmin(a: f32, b: f32) -> f32 {
     }
 }
 
+/// The bound box tests and stack pops compare entry distances against: `t` widened by
+/// 2^-12 of itself. A box's computed entry distance can exceed the computed `t` of a hit
+/// inside it by rounding (a triangle on the box's face); comparing against `t` itself then
+/// culls that box once an equally close or barely farther hit is known, and which of the two
+/// wins would depend on the order the tree is walked in. With the widening, the box of the
+/// final answer is never culled (unless the watertight test's `t` is off by more than 2^-12
+/// of itself, which takes a nearly degenerate, grazing hit), so every traversal order gives
+/// the same `(t, prim_id)`. It only ever visits more; hits are still accepted in
+/// `(tnear, tfar]` exactly.
+#[inline(always)]
+pub(crate) fn cull_bound(t: f32) -> f32 {
+    const W: f32 = 1.0 + 1.0 / 4096.0;
+    if t >= 0.0 {
+        t * W
+    } else {
+        t * (1.0 / W)
+    }
+}
+
 /// `1 + 2 * gamma(3)`: widening the exit distance by this keeps the slab test conservative
 /// under rounding (Ize 2013, PBRT v3), so no triangle hit is lost to a box test.
 pub(crate) const SLACK: f32 =

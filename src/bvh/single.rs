@@ -1,7 +1,9 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
 use super::tri::{Best, RayPre, Tri4};
-use super::{ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK};
+use super::{
+    cull_bound, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK,
+};
 use crate::ray::{Ray, RayHit};
 use wide::f32x8;
 
@@ -10,8 +12,8 @@ use wide::f32x8;
 /// consumes at least one binary level and pushes at most `ARITY - 1` entries.
 pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
 
-/// Entry and exit distances of `r` into the child boxes of `n`, clipped to `[tnear, tfar]`
-/// (exit widened by [`SLACK`]), and the mask of the non-empty children hit
+/// Entry and exit distances of `r` into the child boxes of `n`, clipped to
+/// `[tnear, cull_bound(tfar)]` (exit widened by [`SLACK`], see [`cull_bound`]), and the mask of the non-empty children hit
 /// (`entry <= exit`).
 #[inline(always)]
 pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], u32) {
@@ -43,7 +45,8 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], 
     // `fast_max`/`fast_min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane,
     // direction parallel) sits in the first operand and is ignored.
     let t0 = x0.fast_max(y0.fast_max(z0.fast_max(s(r.tnear))));
-    let t1 = (x1.fast_min(y1.fast_min(z1.fast_min(s(f32::INFINITY)))) * s(SLACK)).fast_min(s(tfar));
+    let t1 = (x1.fast_min(y1.fast_min(z1.fast_min(s(f32::INFINITY)))) * s(SLACK))
+        .fast_min(s(cull_bound(tfar)));
     let tn = t0.to_array();
     let mask = t0.simd_le(t1).to_bitmask();
     (tn, mask & n.full_mask())
@@ -285,7 +288,7 @@ pub(crate) fn closest_from<const COUNT: bool>(
             }
             sp -= 1;
             let e = stack[sp];
-            if e.t <= best.t {
+            if e.t <= cull_bound(best.t) {
                 cur = e;
                 break;
             }
