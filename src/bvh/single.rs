@@ -101,7 +101,7 @@ fn push(bvh: &Bvh, stack: &mut Stack, sp: &mut usize, e: Entry) {
 }
 
 /// The children of `n` in `mask` (entry distances `tn`): returns the nearest and pushes the
-/// others onto the stack farthest first (so the next nearest pops next). `mask` is non-zero.
+/// others so that the second nearest pops next. `mask` is non-zero.
 #[inline(always)]
 pub(crate) fn order_children(
     bvh: &Bvh,
@@ -138,14 +138,27 @@ pub(crate) fn order_children(
             second = i;
         }
     }
-    let mut m = mask & !(1 << near) & !(1 << second);
+    push_slots(bvh, n, tn, mask & !(1 << near) & !(1 << second), stack, sp);
+    push(bvh, stack, sp, entry(n, tn, second));
+    entry(n, tn, near)
+}
+
+/// Pushes the children of `n` in `mask` in slot order.
+#[inline(always)]
+fn push_slots(
+    bvh: &Bvh,
+    n: &Node,
+    tn: &[f32; ARITY],
+    mask: u32,
+    stack: &mut Stack,
+    sp: &mut usize,
+) {
+    let mut m = mask;
     while m != 0 {
         let i = m.trailing_zeros() as usize % ARITY;
         m &= m - 1;
         push(bvh, stack, sp, entry(n, tn, i));
     }
-    push(bvh, stack, sp, entry(n, tn, second));
-    entry(n, tn, near)
 }
 
 /// Any-hit order: the nearest child next, the others pushed in slot order (which occluder is
@@ -168,12 +181,7 @@ fn order_any(
             near = i;
         }
     }
-    let mut m = mask & !(1 << near);
-    while m != 0 {
-        let i = m.trailing_zeros() as usize % ARITY;
-        m &= m - 1;
-        push(bvh, stack, sp, entry(n, tn, i));
-    }
+    push_slots(bvh, n, tn, mask & !(1 << near), stack, sp);
     entry(n, tn, near)
 }
 
