@@ -198,8 +198,8 @@ pub struct BenchReport {
     pub cluster_cells: u32,
     /// Largest cluster.
     pub max_cluster: u32,
-    /// The BVH backend's clustered-order shape, when it differs from the fields above
-    /// (absent in reports written before per-backend shapes).
+    /// The BVH backend's clustered-order shape (the fields above are Embree's); absent in
+    /// reports written before per-backend shapes.
     #[serde(default)]
     pub bvh_cluster: Option<ClusterShape>,
     /// Seconds to load the scene.

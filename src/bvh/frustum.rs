@@ -174,7 +174,7 @@ mod tests {
             let live = f.children(&n);
             let mut any = 0;
             for (r, t) in &rays {
-                any |= node_distances(&n, r, *t).1;
+                any |= node_distances(&n, r, crate::bvh::cull_bound(*t)).1;
             }
             assert_eq!(any & !live, 0, "case {case}: culled a child a ray enters");
             entered += any.count_ones();

@@ -12,11 +12,12 @@ use wide::f32x8;
 /// consumes at least one binary level and pushes at most `ARITY - 1` entries.
 pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
 
-/// Entry and exit distances of `r` into the child boxes of `n`, clipped to
-/// `[tnear, cull_bound(tfar)]` (exit widened by [`SLACK`], see [`cull_bound`]), and the mask of the non-empty children hit
+/// Entry and exit distances of `r` into the child boxes of `n`, clipped to `[tnear, bound]`
+/// (exit widened by [`SLACK`]; `bound` is [`cull_bound`] of the ray's current `tfar`, which
+/// callers keep rather than recompute per node), and the mask of the non-empty children hit
 /// (`entry <= exit`).
 #[inline(always)]
-pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], u32) {
+pub(crate) fn node_distances(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY], u32) {
     let (nx, fx) = if r.neg[0] {
         (&n.max_x, &n.min_x)
     } else {
@@ -45,8 +46,8 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, tfar: f32) -> ([f32; ARITY], 
     // `fast_max`/`fast_min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane,
     // direction parallel) sits in the first operand and is ignored.
     let t0 = x0.fast_max(y0.fast_max(z0.fast_max(s(r.tnear))));
-    let t1 = (x1.fast_min(y1.fast_min(z1.fast_min(s(f32::INFINITY)))) * s(SLACK))
-        .fast_min(s(cull_bound(tfar)));
+    let t1 =
+        (x1.fast_min(y1.fast_min(z1.fast_min(s(f32::INFINITY)))) * s(SLACK)).fast_min(s(bound));
     let tn = t0.to_array();
     let mask = t0.simd_le(t1).to_bitmask();
     (tn, mask & n.full_mask())
@@ -272,18 +273,21 @@ pub(crate) fn closest_from<const COUNT: bool>(
 ) {
     let mut sp = 0;
     let mut cur = start;
+    // The culling bound of the closest hit so far; only a leaf test changes it.
+    let mut bound = cull_bound(best.t);
     loop {
         if cur.child & LEAF_BIT != 0 {
             if COUNT {
                 c.triangles_tested += cur.count as u64;
             }
             leaf_closest(bvh, pre, cur.child, cur.count, best);
+            bound = cull_bound(best.t);
         } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
             if COUNT {
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances(n, rb, best.t);
+            let (tn, m) = node_distances(n, rb, bound);
             if m != 0 {
                 cur = order_children(bvh, n, &tn, m, stack, &mut sp);
                 continue;
@@ -296,7 +300,7 @@ pub(crate) fn closest_from<const COUNT: bool>(
             }
             sp -= 1;
             let e = stack[sp];
-            if e.t <= cull_bound(best.t) {
+            if e.t <= bound {
                 cur = e;
                 break;
             }
@@ -318,6 +322,7 @@ pub(crate) fn any_from<const COUNT: bool>(
 ) -> Option<u32> {
     let mut sp = 0;
     let mut cur = start;
+    let bound = cull_bound(tfar);
     loop {
         if cur.child & LEAF_BIT != 0 {
             if COUNT {
@@ -331,7 +336,7 @@ pub(crate) fn any_from<const COUNT: bool>(
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances(n, rb, tfar);
+            let (tn, m) = node_distances(n, rb, bound);
             if m != 0 {
                 cur = order_any(bvh, n, &tn, m, stack, &mut sp);
                 continue;
