@@ -441,4 +441,24 @@ mod tests {
             assert_eq!(mx[l].to_bits(), x.to_bits(), "max lane {l}");
         }
     }
+
+    /// The same rule for the watertight test's four- and eight-lane vectors (`wide`, whose
+    /// portable fallback would differ).
+    #[test]
+    fn lanes_min_max_keep_the_nan_rule() {
+        use super::tri::Lanes;
+        let a = [f32::NAN, 1.0, f32::NAN, -0.0, 3.0, f32::NAN, 0.0, -1.0];
+        let b = [2.0, f32::NAN, f32::NAN, 0.0, f32::NAN, 5.0, -0.0, -2.0];
+        fn check<L: Lanes>(a: L::Array, b: L::Array) {
+            let (x, y) = (L::from_array(a), L::from_array(b));
+            let (mn, mx) = (x.fmin(y).to_array(), x.fmax(y).to_array());
+            for l in 0..a.as_ref().len() {
+                let (p, q) = (a.as_ref()[l], b.as_ref()[l]);
+                assert_eq!(mn.as_ref()[l].to_bits(), fmin(p, q).to_bits(), "min lane {l}");
+                assert_eq!(mx.as_ref()[l].to_bits(), fmax(p, q).to_bits(), "max lane {l}");
+            }
+        }
+        check::<wide::f32x8>(a, b);
+        check::<wide::f32x4>([a[0], a[1], a[2], a[3]], [b[0], b[1], b[2], b[3]]);
+    }
 }

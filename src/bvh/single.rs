@@ -1,6 +1,6 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
-use super::tri::{Best, RayPre, Tri4};
+use super::tri::{Best, Hits, RayPre, Tri4};
 use super::{
     cull_bound, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK,
 };
@@ -194,31 +194,69 @@ fn leaf_packs(bvh: &Bvh, child: u32, count: u32) -> &[Tri4] {
     bvh.packs.get(p0..p0 + np).unwrap_or(&[])
 }
 
-/// Tests the triangles of leaf slot `child` against one ray, improving `best`.
+/// Tests the triangles of leaf slot `child` against one ray, improving `best`: two packs
+/// at a time in eight lanes (a leaf holds at most eight triangles, so one pass).
 #[inline(always)]
 pub(crate) fn leaf_closest(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, best: &mut Best) {
     let first = child & !LEAF_BIT;
-    for (k, pk) in leaf_packs(bvh, child, count).iter().enumerate() {
-        let h = pre.intersect4(pk, best.t);
-        let mut m = h.mask;
-        while m != 0 {
-            let l = m.trailing_zeros() as usize;
-            m &= m - 1;
-            let idx = first + 4 * k as u32 + l as u32;
-            best.offer((h.t[l], h.u[l], h.v[l]), pk.prim[l], idx);
+    for (k, pair) in leaf_packs(bvh, child, count).chunks(2).enumerate() {
+        let base = first + 8 * k as u32;
+        match pair {
+            [a, b] => {
+                let h = pre.intersect8(a, b, best.t);
+                offer_hits(
+                    &h,
+                    |l| if l < 4 { a.prim[l] } else { b.prim[l - 4] },
+                    base,
+                    best,
+                );
+            }
+            [a] => {
+                let h = pre.intersect4(a, best.t);
+                offer_hits(&h, |l| a.prim[l], base, best);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Offers the hit lanes of `h` to `best`; lane `l` is triangle `base + l` of the reordered
+/// array, mesh triangle `prim(l)`.
+#[inline(always)]
+fn offer_hits<A: AsRef<[f32]>>(
+    h: &Hits<A>,
+    prim: impl Fn(usize) -> u32,
+    base: u32,
+    best: &mut Best,
+) {
+    let (t, u, v) = (h.t.as_ref(), h.u.as_ref(), h.v.as_ref());
+    let mut m = h.mask;
+    while m != 0 {
+        let l = m.trailing_zeros() as usize;
+        m &= m - 1;
+        if let (Some(&t), Some(&u), Some(&v)) = (t.get(l), u.get(l), v.get(l)) {
+            best.offer((t, u, v), prim(l), base + l as u32);
         }
     }
 }
 
 /// The pack (index into the packs) of leaf slot `child` holding a triangle in
-/// `(tnear, tfar]` of the ray, if any.
+/// `(tnear, tfar]` of the ray, if any (the first such pack of the leaf).
 #[inline(always)]
 pub(crate) fn leaf_any(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, tfar: f32) -> Option<u32> {
     let p0 = (child & !LEAF_BIT) / 4;
-    leaf_packs(bvh, child, count)
-        .iter()
-        .position(|pk| pre.intersect4(pk, tfar).mask != 0)
-        .map(|k| p0 + k as u32)
+    for (k, pair) in leaf_packs(bvh, child, count).chunks(2).enumerate() {
+        let mask = match pair {
+            [a, b] => pre.intersect8(a, b, tfar).mask,
+            [a] => pre.intersect4(a, tfar).mask,
+            _ => 0,
+        };
+        if mask != 0 {
+            let second = (mask & 0xf == 0) as u32;
+            return Some(p0 + 2 * k as u32 + second);
+        }
+    }
+    None
 }
 
 /// True if a triangle of pack `pack` lies in `(tnear, tfar]` of the ray (false for an index

@@ -1,6 +1,6 @@
 //! Precomputed triangles and the watertight ray/triangle test (Woop, Benthin, Wald 2013).
 
-use glam::Vec4;
+use wide::{f32x4, f32x8};
 
 /// One triangle of the reordered leaf array: the three vertices in the mesh's order and the
 /// triangle's index in the mesh (`prim_id`).
@@ -57,14 +57,105 @@ impl Tri4 {
     }
 }
 
-/// Lane results of [`RayPre::intersect4`]: bit `l` of `mask` set for a hit in lane `l`.
+/// Lane results of the watertight test ([`RayPre::intersect4`], [`RayPre::intersect8`]):
+/// bit `l` of `mask` set for a hit in lane `l`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Hit4 {
+pub(crate) struct Hits<A> {
     pub mask: u32,
-    pub t: [f32; 4],
-    pub u: [f32; 4],
-    pub v: [f32; 4],
+    pub t: A,
+    pub u: A,
+    pub v: A,
 }
+
+/// A vector of lanes the watertight test runs on: four (one pack, SSE) or eight (two packs,
+/// one AVX register). Every operation is the same IEEE operation in each lane, so a triangle
+/// gets the same answer in either width.
+pub(crate) trait Lanes:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::BitAnd<Output = Self>
+    + std::ops::BitOr<Output = Self>
+    + std::ops::Not<Output = Self>
+{
+    /// The lanes as an array.
+    type Array: Copy + AsRef<[f32]> + AsMut<[f32]>;
+    fn splat(x: f32) -> Self;
+    fn from_array(a: Self::Array) -> Self;
+    fn to_array(self) -> Self::Array;
+    /// `minps`: the second operand where either is NaN.
+    fn fmin(self, o: Self) -> Self;
+    /// `maxps`: the second operand where either is NaN.
+    fn fmax(self, o: Self) -> Self;
+    fn eq(self, o: Self) -> Self;
+    /// Unordered: true where either is NaN.
+    fn ne(self, o: Self) -> Self;
+    fn lt(self, o: Self) -> Self;
+    fn gt(self, o: Self) -> Self;
+    fn le(self, o: Self) -> Self;
+    fn any(self) -> bool;
+    fn bitmask(self) -> u32;
+}
+
+macro_rules! lanes {
+    ($t:ty, $n:literal) => {
+        impl Lanes for $t {
+            type Array = [f32; $n];
+            #[inline(always)]
+            fn splat(x: f32) -> Self {
+                <$t>::splat(x)
+            }
+            #[inline(always)]
+            fn from_array(a: [f32; $n]) -> Self {
+                <$t>::new(a)
+            }
+            #[inline(always)]
+            fn to_array(self) -> [f32; $n] {
+                <$t>::to_array(self)
+            }
+            #[inline(always)]
+            fn fmin(self, o: Self) -> Self {
+                self.fast_min(o)
+            }
+            #[inline(always)]
+            fn fmax(self, o: Self) -> Self {
+                self.fast_max(o)
+            }
+            #[inline(always)]
+            fn eq(self, o: Self) -> Self {
+                self.simd_eq(o)
+            }
+            #[inline(always)]
+            fn ne(self, o: Self) -> Self {
+                self.simd_ne(o)
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> Self {
+                self.simd_lt(o)
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> Self {
+                self.simd_gt(o)
+            }
+            #[inline(always)]
+            fn le(self, o: Self) -> Self {
+                self.simd_le(o)
+            }
+            #[inline(always)]
+            fn any(self) -> bool {
+                <$t>::any(self)
+            }
+            #[inline(always)]
+            fn bitmask(self) -> u32 {
+                self.to_bitmask()
+            }
+        }
+    };
+}
+lanes!(f32x4, 4);
+lanes!(f32x8, 8);
 
 #[inline(always)]
 pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
@@ -124,42 +215,61 @@ impl RayPre {
 
     /// Watertight intersection with the four lanes of `p` at once: bit `l` of the mask is
     /// set for a hit in lane `l` with `t` in `(tnear, tmax]`, with `t`, `u` (weight of
-    /// vertex 1) and `v` (vertex 2) in the lane arrays. The 2D edge functions are recomputed in
-    /// double precision in a lane where one of them is exactly zero. The answer depends only
-    /// on the ray and the triangle, never on the traversal state or the lane, so every
-    /// traversal order gives bit-identical results.
+    /// vertex 1) and `v` (vertex 2) in the lane arrays. The answer depends only on the ray and
+    /// the triangle, never on the traversal state or the lane, so every traversal order gives
+    /// bit-identical results.
     #[inline(always)]
-    pub fn intersect4(&self, p: &Tri4, tmax: f32) -> Hit4 {
-        // Explicit four-lane code (glam's `Vec4` is an SSE register on x86-64): the compiler's
-        // own vectorisation of the lane loops mixed scalar and vector code here.
-        let (kx, ky, kz) = (self.kx as usize, self.ky as usize, self.kz as usize);
-        let (ox, oy, oz) = (
-            Vec4::splat(self.org[kx]),
-            Vec4::splat(self.org[ky]),
-            Vec4::splat(self.org[kz]),
+    pub fn intersect4(&self, p: &Tri4, tmax: f32) -> Hits<[f32; 4]> {
+        self.watertight::<f32x4>(|vert, k| f32x4::new(p.v[vert][k]), tmax)
+    }
+
+    /// [`RayPre::intersect4`] of two packs in one eight-lane pass: lanes 0-3 are `a`'s,
+    /// 4-7 are `b`'s. A leaf of five to eight triangles costs one test instead of two.
+    #[inline(always)]
+    pub fn intersect8(&self, a: &Tri4, b: &Tri4, tmax: f32) -> Hits<[f32; 8]> {
+        self.watertight::<f32x8>(
+            |vert, k| {
+                let (lo, hi) = (a.v[vert][k], b.v[vert][k]);
+                f32x8::new([lo[0], lo[1], lo[2], lo[3], hi[0], hi[1], hi[2], hi[3]])
+            },
+            tmax,
+        )
+    }
+
+    /// The watertight test on one vector of triangles; `vertex(i, axis)` loads that
+    /// coordinate of vertex `i` of every lane. The 2D edge functions are recomputed in double
+    /// precision in a lane where one of them is exactly zero.
+    #[inline(always)]
+    fn watertight<L: Lanes>(
+        &self,
+        vertex: impl Fn(usize, usize) -> L,
+        tmax: f32,
+    ) -> Hits<L::Array> {
+        let (kx, ky, kz) = (
+            self.kx as usize % 3,
+            self.ky as usize % 3,
+            self.kz as usize % 3,
         );
-        let (sx, sy, sz) = (
-            Vec4::splat(self.sx),
-            Vec4::splat(self.sy),
-            Vec4::splat(self.sz),
-        );
-        let [p0, p1, p2] = &p.v;
-        let lane = |v: &[[f32; 4]; 3], k: usize| Vec4::from_array(v[k % 3]);
-        let az = lane(p0, kz) - oz;
-        let bz = lane(p1, kz) - oz;
-        let cz = lane(p2, kz) - oz;
-        let ax = (lane(p0, kx) - ox) - sx * az;
-        let ay = (lane(p0, ky) - oy) - sy * az;
-        let bx = (lane(p1, kx) - ox) - sx * bz;
-        let by = (lane(p1, ky) - oy) - sy * bz;
-        let cx = (lane(p2, kx) - ox) - sx * cz;
-        let cy = (lane(p2, ky) - oy) - sy * cz;
+        let s = L::splat;
+        let (ox, oy, oz) = (s(self.org[kx]), s(self.org[ky]), s(self.org[kz]));
+        let (sx, sy, sz) = (s(self.sx), s(self.sy), s(self.sz));
+        let az = vertex(0, kz) - oz;
+        let bz = vertex(1, kz) - oz;
+        let cz = vertex(2, kz) - oz;
+        let ax = (vertex(0, kx) - ox) - sx * az;
+        let ay = (vertex(0, ky) - oy) - sy * az;
+        let bx = (vertex(1, kx) - ox) - sx * bz;
+        let by = (vertex(1, ky) - oy) - sy * bz;
+        let cx = (vertex(2, kx) - ox) - sx * cz;
+        let cy = (vertex(2, ky) - oy) - sy * cz;
         let mut u = cx * by - cy * bx;
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
-        let zero = u.cmpeq(Vec4::ZERO) | v.cmpeq(Vec4::ZERO) | w.cmpeq(Vec4::ZERO);
-        if zero.any() {
+        let zero = s(0.0);
+        let on_edge = u.eq(zero) | v.eq(zero) | w.eq(zero);
+        if on_edge.any() {
             // Exact-edge case: the 2D cross products in double precision, in those lanes.
+            let m = on_edge.bitmask();
             let (a_x, a_y, b_x, b_y, c_x, c_y) = (
                 ax.to_array(),
                 ay.to_array(),
@@ -169,39 +279,27 @@ impl RayPre {
                 cy.to_array(),
             );
             let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
-            for l in 0..4 {
-                if zero.test(l) {
-                    let (ax, ay, bx, by, cx, cy) = (
-                        a_x[l] as f64,
-                        a_y[l] as f64,
-                        b_x[l] as f64,
-                        b_y[l] as f64,
-                        c_x[l] as f64,
-                        c_y[l] as f64,
-                    );
-                    ua[l] = (cx * by - cy * bx) as f32;
-                    va[l] = (ax * cy - ay * cx) as f32;
-                    wa[l] = (bx * ay - by * ax) as f32;
+            for l in 0..ua.as_ref().len() {
+                if m & (1 << l) != 0 {
+                    let g = |a: &L::Array| a.as_ref()[l] as f64;
+                    let (ax, ay, bx, by, cx, cy) =
+                        (g(&a_x), g(&a_y), g(&b_x), g(&b_y), g(&c_x), g(&c_y));
+                    ua.as_mut()[l] = (cx * by - cy * bx) as f32;
+                    va.as_mut()[l] = (ax * cy - ay * cx) as f32;
+                    wa.as_mut()[l] = (bx * ay - by * ax) as f32;
                 }
             }
-            (u, v, w) = (
-                Vec4::from_array(ua),
-                Vec4::from_array(va),
-                Vec4::from_array(wa),
-            );
+            (u, v, w) = (L::from_array(ua), L::from_array(va), L::from_array(wa));
         }
-        // `min`/`max` are `minps`/`maxps` (see `super::fmin`); a NaN lane fails the `t` test.
-        let neg = u.min(v.min(w)).cmplt(Vec4::ZERO);
-        let pos = u.max(v.max(w)).cmpgt(Vec4::ZERO);
+        // `fmin`/`fmax` are `minps`/`maxps`; a NaN lane fails the `t` test.
+        let neg = u.fmin(v.fmin(w)).lt(zero);
+        let pos = u.fmax(v.fmax(w)).gt(zero);
         let det = u + v + w;
         let t_scaled = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
-        let rcp = Vec4::ONE / det;
+        let rcp = s(1.0) / det;
         let t = t_scaled * rcp;
-        let ok = !(neg & pos)
-            & det.cmpne(Vec4::ZERO)
-            & t.cmpgt(Vec4::splat(self.tnear))
-            & t.cmple(Vec4::splat(tmax));
-        Hit4 {
+        let ok = !(neg & pos) & det.ne(zero) & t.gt(s(self.tnear)) & t.le(s(tmax));
+        Hits {
             mask: ok.bitmask(),
             t: t.to_array(),
             u: (v * rcp).to_array(),
