@@ -93,11 +93,9 @@ impl Node {
     /// Bit `i` set for each non-empty child slot `i`.
     #[inline(always)]
     pub(crate) fn full_mask(&self) -> u32 {
-        let mut full = 0;
-        for (i, &c) in self.child.iter().enumerate() {
-            full |= ((c != EMPTY_CHILD) as u32) << i;
-        }
-        full
+        // One eight-lane compare (the slot loop compiled to half vector, half scalar code).
+        let empty = wide::u32x8::new(self.child).simd_eq(wide::u32x8::splat(EMPTY_CHILD));
+        !empty.to_bitmask() & ((1 << ARITY) - 1)
     }
 }
 
