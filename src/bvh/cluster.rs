@@ -275,7 +275,9 @@ impl Walk {
                 let hi = [node.max_x[ci], node.max_y[ci], node.max_z[ci]];
                 let mut t0 = tn;
                 let mut t1 = f32x8::INFINITY;
-                // Same operations and operand order as the single-ray test.
+                // The single-ray test's slab test, conservative the same way (exit widened
+                // by `SLACK`), as a chain over the axes: here eight rays per test keep the
+                // units busy, so latency matters less than in the single-ray walk.
                 for a in [2, 1, 0] {
                     let (l, u) = (f32x8::splat(lo[a]), f32x8::splat(hi[a]));
                     let near = neg[a].select(u, l);

@@ -362,6 +362,10 @@ pub(crate) const SLACK: f32 =
 pub(crate) struct RayBox {
     pub org: [f32; 3],
     pub inv: [f32; 3],
+    /// `inv * SLACK`, for exit distances: `(far - org) * inv_far` carries the same rounding
+    /// factors as `(far - org) * inv * SLACK` (four roundings and one `SLACK` either way), so
+    /// it is as conservative, one multiply shorter on the single-ray walk's critical path.
+    pub inv_far: [f32; 3],
     pub neg: [bool; 3],
     pub tnear: f32,
 }
@@ -373,6 +377,7 @@ impl RayBox {
         RayBox {
             org,
             inv,
+            inv_far: inv.map(|x| x * SLACK),
             neg: [
                 inv[0].is_sign_negative(),
                 inv[1].is_sign_negative(),
@@ -452,8 +457,16 @@ mod tests {
             let (mn, mx) = (x.fmin(y).to_array(), x.fmax(y).to_array());
             for l in 0..a.as_ref().len() {
                 let (p, q) = (a.as_ref()[l], b.as_ref()[l]);
-                assert_eq!(mn.as_ref()[l].to_bits(), fmin(p, q).to_bits(), "min lane {l}");
-                assert_eq!(mx.as_ref()[l].to_bits(), fmax(p, q).to_bits(), "max lane {l}");
+                assert_eq!(
+                    mn.as_ref()[l].to_bits(),
+                    fmin(p, q).to_bits(),
+                    "min lane {l}"
+                );
+                assert_eq!(
+                    mx.as_ref()[l].to_bits(),
+                    fmax(p, q).to_bits(),
+                    "max lane {l}"
+                );
             }
         }
         check::<wide::f32x8>(a, b);

@@ -1,9 +1,7 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
 use super::tri::{Best, Hits, RayPre, Tri4};
-use super::{
-    cull_bound, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT, SLACK,
-};
+use super::{cull_bound, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT};
 use crate::ray::{Ray, RayHit};
 use wide::f32x8;
 
@@ -13,7 +11,7 @@ use wide::f32x8;
 pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
 
 /// Entry and exit distances of `r` into the child boxes of `n`, clipped to `[tnear, bound]`
-/// (exit widened by [`SLACK`]; `bound` is [`cull_bound`] of the ray's current `tfar`, which
+/// (exit widened by [`super::SLACK`], through `inv_far`; `bound` is [`cull_bound`] of the ray's current `tfar`, which
 /// callers keep rather than recompute per node), and the mask of the non-empty children hit
 /// (`entry <= exit`).
 #[inline(always)]
@@ -37,17 +35,19 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY],
     let s = f32x8::splat;
     let (ox, oy, oz) = (s(r.org[0]), s(r.org[1]), s(r.org[2]));
     let (ix, iy, iz) = (s(r.inv[0]), s(r.inv[1]), s(r.inv[2]));
+    let (jx, jy, jz) = (s(r.inv_far[0]), s(r.inv_far[1]), s(r.inv_far[2]));
     let x0 = (v(nx) - ox) * ix;
     let y0 = (v(ny) - oy) * iy;
     let z0 = (v(nz) - oz) * iz;
-    let x1 = (v(fx) - ox) * ix;
-    let y1 = (v(fy) - oy) * iy;
-    let z1 = (v(fz) - oz) * iz;
-    // `fast_max`/`fast_min` are `maxps`/`minps`: a NaN (0 * inf: origin on a slab plane,
-    // direction parallel) sits in the first operand and is ignored.
-    let t0 = x0.fast_max(y0.fast_max(z0.fast_max(s(r.tnear))));
-    let t1 =
-        (x1.fast_min(y1.fast_min(z1.fast_min(s(f32::INFINITY)))) * s(SLACK)).fast_min(s(bound));
+    let x1 = (v(fx) - ox) * jx;
+    let y1 = (v(fy) - oy) * jy;
+    let z1 = (v(fz) - oz) * jz;
+    // Two levels of `maxps`/`minps` rather than a chain of three: this is the walk's
+    // critical path. Either returns its second operand when one is NaN (0 * inf: origin on
+    // a slab plane, direction parallel); a NaN in `x` is ignored, one in `y` drops `x` too.
+    // Both only widen the interval, so the test stays conservative.
+    let t0 = x0.fast_max(y0).fast_max(z0.fast_max(s(r.tnear)));
+    let t1 = x1.fast_min(y1).fast_min(z1.fast_min(s(bound)));
     let tn = t0.to_array();
     let mask = t0.simd_le(t1).to_bitmask();
     (tn, mask & n.full_mask())
