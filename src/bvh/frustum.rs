@@ -111,20 +111,7 @@ impl Frustum {
 mod tests {
     use super::*;
     use crate::bvh::single::node_distances;
-
-    struct Lcg(u64);
-    impl Lcg {
-        fn f(&mut self) -> f32 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 40) as f32 / (1u64 << 24) as f32
-        }
-        fn r(&mut self, a: f32, b: f32) -> f32 {
-            a + (b - a) * self.f()
-        }
-    }
+    use crate::bvh::test_rng::Lcg;
 
     /// Every child a ray of the set enters (by the per-ray slab test the traversals use) is
     /// in the frustum's mask, over many random sets, including boxes touching the origins

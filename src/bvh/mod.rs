@@ -366,6 +366,15 @@ pub(crate) struct RayBox {
     /// factors as `(far - org) * inv * SLACK` (four roundings and one `SLACK` either way), so
     /// it is as conservative, one multiply shorter on the single-ray walk's critical path.
     pub inv_far: [f32; 3],
+    /// `-org * inv`, lowered by more than its rounding error: with it a near-plane distance is
+    /// one fused multiply-add, `plane * inv + near_c`, never above `(plane - org) * inv`.
+    pub near_c: [f32; 3],
+    /// `-org * inv_far`, raised by more than its rounding error (exit distances).
+    pub far_c: [f32; 3],
+    /// True where the fused form is valid: the CPU has FMA and every `inv` and `org * inv` is
+    /// finite (a zero direction component takes the subtracting form, whose `0 * inf` NaN the
+    /// test ignores).
+    pub fused: bool,
     pub neg: [bool; 3],
     pub tnear: f32,
 }
@@ -374,10 +383,25 @@ impl RayBox {
     #[inline]
     pub fn new(org: [f32; 3], dir: [f32; 3], tnear: f32) -> RayBox {
         let inv = [1.0 / dir[0], 1.0 / dir[1], 1.0 / dir[2]];
+        let inv_far = inv.map(|x| x * SLACK);
+        // `org * inv` and the subtraction below round by at most 2^-24 of it each; the shift of
+        // 2^-21 covers both, so `near_c <= -org * inv <= far_c` holds exactly.
+        let shift = |oi: f32| oi.abs() * (1.0 / (1u32 << 21) as f32);
+        let near_c = [0, 1, 2].map(|a| -(org[a] * inv[a]) - shift(org[a] * inv[a]));
+        let far_c = [0, 1, 2].map(|a| -(org[a] * inv_far[a]) + shift(org[a] * inv_far[a]));
+        let fused = cfg!(all(target_feature = "avx", target_feature = "fma"))
+            && inv
+                .iter()
+                .chain(&near_c)
+                .chain(&far_c)
+                .all(|x| x.is_finite());
         RayBox {
             org,
             inv,
-            inv_far: inv.map(|x| x * SLACK),
+            inv_far,
+            near_c,
+            far_c,
+            fused,
             neg: [
                 inv[0].is_sign_negative(),
                 inv[1].is_sign_negative(),
@@ -415,6 +439,26 @@ pub(crate) fn write_hit(bvh: &Bvh, rh: &mut RayHit, best: &tri::Best) {
     rh.hit.prim_id = tri.prim;
     rh.hit.geom_id = 0;
     rh.hit.inst_id = crate::ray::INVALID_ID;
+}
+
+/// A small deterministic generator for the BVH's unit tests.
+#[cfg(test)]
+pub(crate) mod test_rng {
+    pub(crate) struct Lcg(pub u64);
+    impl Lcg {
+        /// Uniform in [0, 1).
+        pub fn f(&mut self) -> f32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+        /// Uniform in [a, b).
+        pub fn r(&mut self, a: f32, b: f32) -> f32 {
+            a + (b - a) * self.f()
+        }
+    }
 }
 
 #[cfg(test)]

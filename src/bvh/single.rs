@@ -14,8 +14,18 @@ pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
 /// (exit widened by [`super::SLACK`], through `inv_far`; `bound` is [`cull_bound`] of the ray's current `tfar`, which
 /// callers keep rather than recompute per node), and the mask of the non-empty children hit
 /// (`entry <= exit`).
-#[inline(always)]
+#[cfg(test)]
 pub(crate) fn node_distances(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY], u32) {
+    if r.fused {
+        node_distances_in::<true>(n, r, bound)
+    } else {
+        node_distances_in::<false>(n, r, bound)
+    }
+}
+
+/// [`node_distances`] in the fused (`FUSED`, see [`RayBox::fused`]) or the subtracting form.
+#[inline(always)]
+fn node_distances_in<const FUSED: bool>(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY], u32) {
     let (nx, fx) = if r.neg[0] {
         (&n.max_x, &n.min_x)
     } else {
@@ -36,12 +46,27 @@ pub(crate) fn node_distances(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY],
     let (ox, oy, oz) = (s(r.org[0]), s(r.org[1]), s(r.org[2]));
     let (ix, iy, iz) = (s(r.inv[0]), s(r.inv[1]), s(r.inv[2]));
     let (jx, jy, jz) = (s(r.inv_far[0]), s(r.inv_far[1]), s(r.inv_far[2]));
-    let x0 = (v(nx) - ox) * ix;
-    let y0 = (v(ny) - oy) * iy;
-    let z0 = (v(nz) - oz) * iz;
-    let x1 = (v(fx) - ox) * jx;
-    let y1 = (v(fy) - oy) * jy;
-    let z1 = (v(fz) - oz) * jz;
+    let (x0, y0, z0, x1, y1, z1) = if FUSED {
+        // One rounding after the exact `plane * inv + c`; `c`'s shift keeps it conservative.
+        let (nc, fc) = (r.near_c.map(s), r.far_c.map(s));
+        (
+            v(nx).mul_add(ix, nc[0]),
+            v(ny).mul_add(iy, nc[1]),
+            v(nz).mul_add(iz, nc[2]),
+            v(fx).mul_add(jx, fc[0]),
+            v(fy).mul_add(jy, fc[1]),
+            v(fz).mul_add(jz, fc[2]),
+        )
+    } else {
+        (
+            (v(nx) - ox) * ix,
+            (v(ny) - oy) * iy,
+            (v(nz) - oz) * iz,
+            (v(fx) - ox) * jx,
+            (v(fy) - oy) * jy,
+            (v(fz) - oz) * jz,
+        )
+    };
     // Two levels of `maxps`/`minps` rather than a chain of three: this is the walk's
     // critical path. Either returns its second operand when one is NaN (0 * inf: origin on
     // a slab plane, direction parallel); a NaN in `x` is ignored, one in `y` drops `x` too.
@@ -309,6 +334,24 @@ pub(crate) fn closest_from<const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) {
+    if rb.fused {
+        closest_in::<COUNT, true>(bvh, pre, rb, start, best, stack, c)
+    } else {
+        closest_in::<COUNT, false>(bvh, pre, rb, start, best, stack, c)
+    }
+}
+
+/// [`closest_from`] with the box test's form fixed (see [`RayBox::fused`]).
+#[inline(always)]
+fn closest_in<const COUNT: bool, const FUSED: bool>(
+    bvh: &Bvh,
+    pre: &RayPre,
+    rb: &RayBox,
+    start: Entry,
+    best: &mut Best,
+    stack: &mut Stack,
+    c: &mut Counters,
+) {
     let mut sp = 0;
     let mut cur = start;
     // The culling bound of the closest hit so far; only a leaf test changes it.
@@ -325,7 +368,7 @@ pub(crate) fn closest_from<const COUNT: bool>(
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances(n, rb, bound);
+            let (tn, m) = node_distances_in::<FUSED>(n, rb, bound);
             if m != 0 {
                 cur = order_children(bvh, n, &tn, m, stack, &mut sp);
                 continue;
@@ -358,6 +401,24 @@ pub(crate) fn any_from<const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) -> Option<u32> {
+    if rb.fused {
+        any_in::<COUNT, true>(bvh, pre, rb, start, tfar, stack, c)
+    } else {
+        any_in::<COUNT, false>(bvh, pre, rb, start, tfar, stack, c)
+    }
+}
+
+/// [`any_from`] with the box test's form fixed (see [`RayBox::fused`]).
+#[inline(always)]
+fn any_in<const COUNT: bool, const FUSED: bool>(
+    bvh: &Bvh,
+    pre: &RayPre,
+    rb: &RayBox,
+    start: Entry,
+    tfar: f32,
+    stack: &mut Stack,
+    c: &mut Counters,
+) -> Option<u32> {
     let mut sp = 0;
     let mut cur = start;
     let bound = cull_bound(tfar);
@@ -374,7 +435,7 @@ pub(crate) fn any_from<const COUNT: bool>(
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances(n, rb, bound);
+            let (tn, m) = node_distances_in::<FUSED>(n, rb, bound);
             if m != 0 {
                 cur = order_any(bvh, n, &tn, m, stack, &mut sp);
                 continue;
@@ -453,5 +514,104 @@ pub(crate) fn occluded<const COUNT: bool>(
     if let Some(p) = any_from::<COUNT>(bvh, &pre, &rb, ROOT, ray.tfar, stack, c) {
         LastOccluder::set(last, bvh, p);
         ray.tfar = f32::NEG_INFINITY;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::node_distances;
+    use crate::bvh::test_rng::Lcg;
+    use crate::bvh::{cull_bound, Node, RayBox, ARITY};
+
+    /// The exact entry/exit interval of the ray `o + t d` (f32 inputs, f64 arithmetic) in the
+    /// box `lo..hi`, clipped to `[0, bound]`; `None` if empty.
+    fn exact(o: [f32; 3], d: [f32; 3], lo: [f32; 3], hi: [f32; 3], bound: f32) -> Option<f64> {
+        let (mut t0, mut t1) = (0.0f64, bound as f64);
+        for a in 0..3 {
+            let (o, d, l, h) = (o[a] as f64, d[a] as f64, lo[a] as f64, hi[a] as f64);
+            if d == 0.0 {
+                if o < l || o > h {
+                    return None;
+                }
+                continue;
+            }
+            let (ta, tb) = ((l - o) / d, (h - o) / d);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+        (t0 <= t1).then_some(t0)
+    }
+
+    /// The single-ray slab test, in both its forms (fused multiply-add where the ray allows
+    /// it, subtracting where a direction component is zero), never culls a child the ray
+    /// enters, and never reports an entry beyond the bound: rays aimed at points of box faces,
+    /// edges and corners, with the bound at the aimed point, origins next to the boxes and far
+    /// from the world origin.
+    #[test]
+    fn slab_test_never_culls_a_child_the_ray_enters() {
+        let mut g = Lcg(11);
+        let (mut checked, mut fused) = (0, 0);
+        for case in 0..20000 {
+            let scale = [1.0, 1e3, 1e5][case % 3];
+            let c = [0, 1, 2].map(|_| g.r(-scale, scale));
+            let size = [1e-3, 1.0][case % 2] * scale.max(1.0) * 1e-2;
+            let mut n = Node::EMPTY;
+            let mut boxes = Vec::new();
+            for i in 0..ARITY {
+                let lo = [0, 1, 2].map(|a| c[a] + g.r(-size, size));
+                let hi = [0, 1, 2].map(|a| lo[a] + g.r(0.0, size));
+                let bb = crate::scene::Aabb {
+                    min: glam::Vec3::from_array(lo),
+                    max: glam::Vec3::from_array(hi),
+                };
+                n.set(i, &bb, i as u32 + 1, 0);
+                boxes.push((lo, hi));
+            }
+            // Aim at a point of a face of one box; snap more coordinates to make edges and
+            // corners.
+            let (lo, hi) = boxes[case % ARITY];
+            let mut target = [0, 1, 2].map(|a| g.r(lo[a], hi[a]));
+            for a in 0..3 {
+                if a == case % 3 || g.f() < 0.3 {
+                    target[a] = if g.f() < 0.5 { lo[a] } else { hi[a] };
+                }
+            }
+            let reach = if case % 4 == 0 {
+                1e-3 * size
+            } else {
+                3.0 * size
+            };
+            let mut o = [0, 1, 2].map(|a| target[a] + g.r(-reach, reach));
+            let mut d = [0, 1, 2].map(|a| target[a] - o[a]);
+            if case % 7 == 0 {
+                // A zero direction component, the origin in the aimed point's plane.
+                let a = (case / 7) % 3;
+                d[a] = if case % 2 == 0 { 0.0 } else { -0.0 };
+                o[a] = target[a];
+            }
+            if d.iter().all(|&x| x == 0.0) {
+                continue;
+            }
+            let rb = RayBox::new(o, d, 0.0);
+            fused += rb.fused as usize;
+            // The aimed point lies at t = 1 (up to rounding of `d`).
+            let bound = cull_bound(if case % 5 == 0 { 1.0 } else { g.r(0.5, 4.0) });
+            let (tn, mask) = node_distances(&n, &rb, bound);
+            for (i, &(lo, hi)) in boxes.iter().enumerate() {
+                if let Some(t0) = exact(o, d, lo, hi, bound) {
+                    checked += 1;
+                    assert!(
+                        mask & (1 << i) != 0,
+                        "case {case}: child {i} culled, exact entry {t0}, fused {}",
+                        rb.fused
+                    );
+                    assert!(tn[i] <= bound, "case {case}: entry {} > bound", tn[i]);
+                }
+            }
+        }
+        assert!(checked > 20000, "only {checked} entered children checked");
+        if cfg!(all(target_feature = "avx", target_feature = "fma")) {
+            assert!(fused > 10000, "fused form only on {fused} rays");
+        }
     }
 }
