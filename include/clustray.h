@@ -26,6 +26,10 @@
 // Primitive id of a hit record that hit nothing (`UINT32_MAX`).
 #define CLUSTRAY_INVALID_ID UINT32_MAX
 
+// `cluster_cells` value that asks for an origin grid derived from the batch size (what 0
+// gives on an Embree device; on a BVH device 0 gives its default of 8 cells per axis).
+#define CLUSTRAY_CLUSTER_CELLS_DERIVED UINT32_MAX
+
 // Version of the binary interface; the shared library's SONAME is `libclustray.so.<this>`.
 #define CLUSTRAY_ABI_VERSION 0
 
@@ -73,11 +77,13 @@ typedef struct clustray_render_options {
     uint32_t max_depth;
     // Ray order of every depth (default `CLUSTRAY_ORDER_CLUSTERED`).
     clustray_order order;
-    // Direction-cell width epsilon in degrees, in (0, 90]; 0 means the default, 10.
+    // Direction-cell width epsilon in degrees, in (0, 90]; 0 (the default) means the
+    // device's: 10 on Embree, 45 on the BVH.
     float cluster_angle_deg;
-    // Origin grid cells per axis, at most 1024; 0 = derived (default 0).
+    // Origin grid cells per axis, at most 1024, or `CLUSTRAY_CLUSTER_CELLS_DERIVED`; 0 (the
+    // default) means the device's: derived on Embree, 8 on the BVH.
     uint32_t cluster_cells;
-    // Largest cluster; 0 means the default, 1024.
+    // Largest cluster; 0 (the default) means the device's: 1024 on Embree, 4096 on the BVH.
     uint32_t max_cluster;
     // Random seed (default 0). The image depends on it, never on order or thread count.
     uint32_t seed;
@@ -94,11 +100,14 @@ typedef struct clustray_render_options {
 typedef struct clustray_trace_options {
     // Trace order (default `CLUSTRAY_ORDER_CLUSTERED`).
     clustray_order order;
-    // Direction-cell width epsilon in degrees, in (0, 90]; 0 means the default, 10.
+    // Direction-cell width epsilon in degrees, in (0, 90]; 0 (the default) means the
+    // device's: 10 on Embree, 45 on the BVH.
     float cluster_angle_deg;
-    // Origin grid cells per axis, at most 1024; 0 derives it from the batch size (default 0).
+    // Origin grid cells per axis, at most 1024, or `CLUSTRAY_CLUSTER_CELLS_DERIVED` (from the
+    // batch size); 0 (the default) means the device's: derived on Embree, 8 on the BVH.
     uint32_t cluster_cells;
-    // Largest cluster, larger ones are split; 0 means the default, 1024.
+    // Largest cluster, larger ones are split; 0 (the default) means the device's: 1024 on
+    // Embree, 4096 on the BVH.
     uint32_t max_cluster;
     // Varies the random order between batches (default 0).
     uint64_t seed;
@@ -320,7 +329,7 @@ clustray_error clustray_scene_bounds(const struct clustray_scene *scene,
                                      float *out_max);
 
 // Fills `*opts` with the default render options (256x256, 16 spp, max depth 8, clustered
-// order, seed 0, the scene's camera).
+// order, the device's cluster shape, seed 0, the scene's camera).
 //
 // Errors: `NULL_ARGUMENT`.
 //
@@ -354,8 +363,9 @@ clustray_error clustray_render(const struct clustray_scene *scene,
                                float *layers,
                                size_t layers_len);
 
-// Fills `*opts` with the default trace options (clustered order, 10-degree cells, derived origin
-// grid, clusters of at most 1024 rays, seed 0).
+// Fills `*opts` with the default trace options: clustered order, seed 0, and the device's
+// cluster shape (all three knobs 0: 10-degree cells, a derived origin grid and clusters of at
+// most 1024 rays on Embree; 45 degrees, 8 cells per axis and 4096 rays on the BVH).
 //
 // Errors: `NULL_ARGUMENT`.
 //

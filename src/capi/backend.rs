@@ -4,6 +4,7 @@ use super::error::{Error, CLUSTRAY_ERROR_BACKEND, CLUSTRAY_ERROR_UNSUPPORTED};
 use super::types::{clustray_backend, CLUSTRAY_BACKEND_BVH, CLUSTRAY_BACKEND_EMBREE};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
 use crate::backend::Backend;
+use crate::cluster::ClusterParams;
 use crate::embree::Device;
 use crate::scene::Mesh;
 
@@ -41,6 +42,16 @@ impl BackendKind {
                 "backend {other} is not a clustray_backend (expected CLUSTRAY_BACKEND_EMBREE = 0 \
                  or CLUSTRAY_BACKEND_BVH = 1)"
             ))),
+        }
+    }
+
+    /// The cluster shape that options leaving the knobs at 0 get: each backend's own
+    /// (`ClusterParams::default` for Embree's per-ray and stream calls, `for_bvh` for the
+    /// BVH's cluster walk; measured in `clustray bench`, see BENCHMARKS.md).
+    pub(crate) fn cluster_defaults(&self) -> ClusterParams {
+        match self {
+            BackendKind::Embree(_) => ClusterParams::default(),
+            BackendKind::Bvh => ClusterParams::for_bvh(),
         }
     }
 

@@ -17,9 +17,9 @@ pub(crate) const DEFAULT_RENDER_OPTIONS: clustray_render_options = clustray_rend
     spp: 16,
     max_depth: 8,
     order: CLUSTRAY_ORDER_CLUSTERED,
-    cluster_angle_deg: 10.0,
+    cluster_angle_deg: 0.0,
     cluster_cells: 0,
-    max_cluster: 1024,
+    max_cluster: 0,
     seed: 0,
     use_camera: 0,
     camera: clustray_camera {
@@ -78,7 +78,12 @@ pub(crate) fn render_into(
         spp: o.spp,
         max_depth: o.max_depth,
         order: order_from(o.order)?,
-        cluster: cluster_params(o.cluster_angle_deg, o.cluster_cells, o.max_cluster)?,
+        cluster: cluster_params(
+            &scene.device.backend,
+            o.cluster_angle_deg,
+            o.cluster_cells,
+            o.max_cluster,
+        )?,
         seed: o.seed,
         ..RenderSettings::default()
     };
@@ -164,7 +169,7 @@ pub(crate) fn render_into(
 }
 
 /// Fills `*opts` with the default render options (256x256, 16 spp, max depth 8, clustered
-/// order, seed 0, the scene's camera).
+/// order, the device's cluster shape, seed 0, the scene's camera).
 ///
 /// Errors: `NULL_ARGUMENT`.
 ///

@@ -4,11 +4,13 @@
 //! ray records in slot order, traced cluster by cluster with clusters in parallel on the
 //! device's threads, and scattered back so that result `i` always belongs to ray `i`.
 
+use super::backend::BackendKind;
 use super::error::{clustray_error, guard, Error};
 use super::object::{clustray_scene, scene_ref};
 use super::types::{
-    clustray_hit, clustray_order, clustray_ray, clustray_trace_options, CLUSTRAY_INVALID_ID,
-    CLUSTRAY_ORDER_CLUSTERED, CLUSTRAY_ORDER_GENERATION, CLUSTRAY_ORDER_RANDOM,
+    clustray_hit, clustray_order, clustray_ray, clustray_trace_options,
+    CLUSTRAY_CLUSTER_CELLS_DERIVED, CLUSTRAY_INVALID_ID, CLUSTRAY_ORDER_CLUSTERED,
+    CLUSTRAY_ORDER_GENERATION, CLUSTRAY_ORDER_RANDOM,
 };
 use crate::backend::StreamKind;
 use crate::cluster::{ClusterParams, Order, Ordering};
@@ -21,9 +23,9 @@ use std::mem::MaybeUninit;
 /// The default trace options.
 pub(crate) const DEFAULT_TRACE_OPTIONS: clustray_trace_options = clustray_trace_options {
     order: CLUSTRAY_ORDER_CLUSTERED,
-    cluster_angle_deg: 10.0,
+    cluster_angle_deg: 0.0,
     cluster_cells: 0,
-    max_cluster: 1024,
+    max_cluster: 0,
     seed: 0,
 };
 
@@ -40,31 +42,25 @@ pub(crate) fn order_from(order: clustray_order) -> Result<Order, Error> {
     }
 }
 
-/// Cluster parameters from the C options (0 = default for angle and max cluster), validated.
+/// Cluster parameters from the C options, validated: 0 is the device's default for each knob
+/// ([`BackendKind::cluster_defaults`]), `CLUSTRAY_CLUSTER_CELLS_DERIVED` a derived grid.
 pub(crate) fn cluster_params(
+    device: &BackendKind,
     angle_deg: f32,
     cells: u32,
     max_cluster: u32,
 ) -> Result<ClusterParams, Error> {
-    let d = ClusterParams::default();
-    let p = ClusterParams {
-        angle_deg: if angle_deg == 0.0 {
-            d.angle_deg
-        } else {
-            angle_deg
-        },
-        cells,
-        max_cluster: if max_cluster == 0 {
-            d.max_cluster
-        } else {
-            max_cluster
-        },
-        min_cluster: d.min_cluster.min(if max_cluster == 0 {
-            d.max_cluster
-        } else {
-            max_cluster
-        }),
+    // 0 is "the device's default" for every knob; an explicitly derived grid has its own value.
+    let given = |x: u32| (x != 0).then_some(x);
+    let cells = match cells {
+        CLUSTRAY_CLUSTER_CELLS_DERIVED => Some(0),
+        c => given(c),
     };
+    let p = device.cluster_defaults().with(
+        (angle_deg != 0.0).then_some(angle_deg),
+        cells,
+        given(max_cluster),
+    );
     p.validate().map_err(|m| {
         Error::invalid(
             m.replace("--cluster-angle", "cluster_angle_deg")
@@ -82,11 +78,14 @@ struct TraceOptions {
 }
 
 impl TraceOptions {
-    fn from_c(opts: Option<&clustray_trace_options>) -> Result<TraceOptions, Error> {
+    fn from_c(
+        device: &BackendKind,
+        opts: Option<&clustray_trace_options>,
+    ) -> Result<TraceOptions, Error> {
         let o = opts.unwrap_or(&DEFAULT_TRACE_OPTIONS);
         Ok(TraceOptions {
             order: order_from(o.order)?,
-            params: cluster_params(o.cluster_angle_deg, o.cluster_cells, o.max_cluster)?,
+            params: cluster_params(device, o.cluster_angle_deg, o.cluster_cells, o.max_cluster)?,
             seed: o.seed,
         })
     }
@@ -145,7 +144,7 @@ pub(crate) fn trace_batch(
     hits: &mut [MaybeUninit<clustray_hit>],
     opts: Option<&clustray_trace_options>,
 ) -> Result<(), Error> {
-    let o = TraceOptions::from_c(opts)?;
+    let o = TraceOptions::from_c(&scene.device.backend, opts)?;
     check_len(rays.len())?;
     if rays.is_empty() {
         return Ok(());
@@ -196,7 +195,7 @@ pub(crate) fn occluded_batch(
     occluded: &mut [MaybeUninit<u8>],
     opts: Option<&clustray_trace_options>,
 ) -> Result<(), Error> {
-    let o = TraceOptions::from_c(opts)?;
+    let o = TraceOptions::from_c(&scene.device.backend, opts)?;
     check_len(rays.len())?;
     if rays.is_empty() {
         return Ok(());
@@ -263,8 +262,9 @@ pub(crate) unsafe fn slice_out<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(p as *mut MaybeUninit<T>, n) })
 }
 
-/// Fills `*opts` with the default trace options (clustered order, 10-degree cells, derived origin
-/// grid, clusters of at most 1024 rays, seed 0).
+/// Fills `*opts` with the default trace options: clustered order, seed 0, and the device's
+/// cluster shape (all three knobs 0: 10-degree cells, a derived origin grid and clusters of at
+/// most 1024 rays on Embree; 45 degrees, 8 cells per axis and 4096 rays on the BVH).
 ///
 /// Errors: `NULL_ARGUMENT`.
 ///
@@ -344,4 +344,28 @@ pub unsafe extern "C" fn clustray_occluded(
         let opts = unsafe { opts.as_ref() };
         occluded_batch(s, rays, occluded, opts)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Knobs left at 0 take the device's shape, given ones replace it, and the derived-grid
+    /// value reaches the grid as 0 (derived) on either device.
+    #[test]
+    fn zero_knobs_take_the_device_shape() {
+        let bvh = BackendKind::Bvh;
+        let embree = BackendKind::new(super::super::types::CLUSTRAY_BACKEND_EMBREE, 1)
+            .unwrap_or_else(|e| panic!("embree device: {}", e.message));
+        let p = cluster_params(&bvh, 0.0, 0, 0).expect("valid");
+        assert_eq!(p, ClusterParams::for_bvh());
+        let p = cluster_params(&embree, 0.0, 0, 0).expect("valid");
+        assert_eq!(p, ClusterParams::default());
+        let p = cluster_params(&bvh, 20.0, CLUSTRAY_CLUSTER_CELLS_DERIVED, 0).expect("valid");
+        assert_eq!((p.angle_deg, p.cells, p.max_cluster), (20.0, 0, 4096));
+        let p = cluster_params(&embree, 0.0, 16, 256).expect("valid");
+        assert_eq!((p.angle_deg, p.cells, p.max_cluster), (10.0, 16, 256));
+        assert!(p.min_cluster <= p.max_cluster);
+        assert!(cluster_params(&bvh, 0.0, 5000, 0).is_err());
+    }
 }

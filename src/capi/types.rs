@@ -21,6 +21,10 @@ pub const CLUSTRAY_ORDER_RANDOM: clustray_order = 2;
 /// Primitive id of a hit record that hit nothing (`UINT32_MAX`).
 pub const CLUSTRAY_INVALID_ID: u32 = u32::MAX;
 
+/// `cluster_cells` value that asks for an origin grid derived from the batch size (what 0
+/// gives on an Embree device; on a BVH device 0 gives its default of 8 cells per axis).
+pub const CLUSTRAY_CLUSTER_CELLS_DERIVED: u32 = u32::MAX;
+
 /// Version of the binary interface; the shared library's SONAME is `libclustray.so.<this>`.
 pub const CLUSTRAY_ABI_VERSION: u32 = 0;
 
@@ -71,11 +75,14 @@ pub struct clustray_hit {
 pub struct clustray_trace_options {
     /// Trace order (default `CLUSTRAY_ORDER_CLUSTERED`).
     pub order: clustray_order,
-    /// Direction-cell width epsilon in degrees, in (0, 90]; 0 means the default, 10.
+    /// Direction-cell width epsilon in degrees, in (0, 90]; 0 (the default) means the
+    /// device's: 10 on Embree, 45 on the BVH.
     pub cluster_angle_deg: f32,
-    /// Origin grid cells per axis, at most 1024; 0 derives it from the batch size (default 0).
+    /// Origin grid cells per axis, at most 1024, or `CLUSTRAY_CLUSTER_CELLS_DERIVED` (from the
+    /// batch size); 0 (the default) means the device's: derived on Embree, 8 on the BVH.
     pub cluster_cells: u32,
-    /// Largest cluster, larger ones are split; 0 means the default, 1024.
+    /// Largest cluster, larger ones are split; 0 (the default) means the device's: 1024 on
+    /// Embree, 4096 on the BVH.
     pub max_cluster: u32,
     /// Varies the random order between batches (default 0).
     pub seed: u64,
@@ -109,11 +116,13 @@ pub struct clustray_render_options {
     pub max_depth: u32,
     /// Ray order of every depth (default `CLUSTRAY_ORDER_CLUSTERED`).
     pub order: clustray_order,
-    /// Direction-cell width epsilon in degrees, in (0, 90]; 0 means the default, 10.
+    /// Direction-cell width epsilon in degrees, in (0, 90]; 0 (the default) means the
+    /// device's: 10 on Embree, 45 on the BVH.
     pub cluster_angle_deg: f32,
-    /// Origin grid cells per axis, at most 1024; 0 = derived (default 0).
+    /// Origin grid cells per axis, at most 1024, or `CLUSTRAY_CLUSTER_CELLS_DERIVED`; 0 (the
+    /// default) means the device's: derived on Embree, 8 on the BVH.
     pub cluster_cells: u32,
-    /// Largest cluster; 0 means the default, 1024.
+    /// Largest cluster; 0 (the default) means the device's: 1024 on Embree, 4096 on the BVH.
     pub max_cluster: u32,
     /// Random seed (default 0). The image depends on it, never on order or thread count.
     pub seed: u32,
