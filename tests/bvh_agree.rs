@@ -456,3 +456,84 @@ fn walk_order_never_changes_a_closest_hit() {
     sort_clustered(&mut rays, m.bounds(), 4, 3);
     cluster_equals_single("conference bounce+random", &m, &rays, 512);
 }
+
+/// Watertightness: a jittered height field of 2 x 64 x 64 triangles, rays from above aimed
+/// exactly at its shared vertices and at points of its shared edges, with origins far off and
+/// nearby. Every such ray passes inside the field's outline, so every one must hit (a test that
+/// is not watertight lets some slip between the triangles of a vertex or an edge), and closest
+/// hit and any hit must say the same.
+#[test]
+fn rays_through_shared_vertices_and_edges_never_slip_through() {
+    let n = 64usize;
+    let mut g = 0x9e3779b97f4a7c15u64;
+    let mut rnd = || {
+        g = g
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (g >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut positions = Vec::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            // Jitter inside the cell, so the grid's vertices are not on round coordinates.
+            let (jx, jy) = if i % n == 0 || j % n == 0 {
+                (0.0, 0.0)
+            } else {
+                (0.4 * (rnd() - 0.5), 0.4 * (rnd() - 0.5))
+            };
+            positions.push([10.0 + i as f32 + jx, -7.0 + j as f32 + jy, 3.0 * rnd()]);
+        }
+    }
+    let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+    let mut indices = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            // Alternate the diagonal, so vertices have different fans.
+            if (i + j) % 2 == 0 {
+                indices.extend([[a, b, c], [a, c, d]]);
+            } else {
+                indices.extend([[a, b, d], [b, c, d]]);
+            }
+        }
+    }
+    let mesh = Mesh {
+        material_ids: vec![0; indices.len()],
+        positions,
+        normals: None,
+        indices,
+    };
+    let bvh = Bvh::build(&mesh);
+    let (mut rays, mut misses) = (0, 0);
+    for j in 1..n {
+        for i in 1..n {
+            let at = |i: usize, j: usize| Vec3::from(mesh.positions[id(i, j) as usize]);
+            let (p, q, r) = (at(i, j), at(i + 1, j), at(i, j + 1));
+            // The vertex itself and points of the edges leaving it.
+            let s = rnd();
+            for target in [p, p + (q - p) * s, p + (r - p) * s] {
+                for k in 0..3 {
+                    let lift = [50.0, 1e4, 0.5][k];
+                    let o =
+                        target + Vec3::new(lift * (rnd() - 0.5), lift * (rnd() - 0.5), 3.0 + lift);
+                    let ray = Ray::new(o, target - o, 0.0, f32::INFINITY, 0);
+                    let mut rh = RayHit::new(ray);
+                    bvh.intersect1(&mut rh);
+                    let mut occ = ray;
+                    bvh.occluded1(&mut occ);
+                    assert_eq!(
+                        rh.is_hit(),
+                        occ.tfar == f32::NEG_INFINITY,
+                        "closest and any hit disagree on a ray at {target}"
+                    );
+                    rays += 1;
+                    misses += !rh.is_hit() as usize;
+                }
+            }
+        }
+    }
+    assert_eq!(
+        misses, 0,
+        "{misses} of {rays} rays slipped through the field"
+    );
+}

@@ -97,6 +97,8 @@ pub(crate) trait Lanes:
     fn le(self, o: Self) -> Self;
     fn any(self) -> bool;
     fn bitmask(self) -> u32;
+    /// `b - self * a`, one rounding where the CPU has FMA.
+    fn mul_neg_add(self, a: Self, b: Self) -> Self;
 }
 
 macro_rules! lanes {
@@ -150,6 +152,10 @@ macro_rules! lanes {
             #[inline(always)]
             fn bitmask(self) -> u32 {
                 self.to_bitmask()
+            }
+            #[inline(always)]
+            fn mul_neg_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_neg_add(self, a, b)
             }
         }
     };
@@ -256,12 +262,15 @@ impl RayPre {
         let az = vertex(0, kz) - oz;
         let bz = vertex(1, kz) - oz;
         let cz = vertex(2, kz) - oz;
-        let ax = (vertex(0, kx) - ox) - sx * az;
-        let ay = (vertex(0, ky) - oy) - sy * az;
-        let bx = (vertex(1, kx) - ox) - sx * bz;
-        let by = (vertex(1, ky) - oy) - sy * bz;
-        let cx = (vertex(2, kx) - ox) - sx * cz;
-        let cy = (vertex(2, ky) - oy) - sy * cz;
+        // The shear of each vertex is one function of that vertex alone (fused where the CPU
+        // has FMA), so triangles sharing an edge see the same sheared endpoints: the edge
+        // functions below stay exact negatives of each other across it (watertightness).
+        let ax = sx.mul_neg_add(az, vertex(0, kx) - ox);
+        let ay = sy.mul_neg_add(az, vertex(0, ky) - oy);
+        let bx = sx.mul_neg_add(bz, vertex(1, kx) - ox);
+        let by = sy.mul_neg_add(bz, vertex(1, ky) - oy);
+        let cx = sx.mul_neg_add(cz, vertex(2, kx) - ox);
+        let cy = sy.mul_neg_add(cz, vertex(2, ky) - oy);
         let mut u = cx * by - cy * bx;
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
