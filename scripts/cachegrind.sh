@@ -32,7 +32,7 @@ COMMON=(bench "$SCENE" --rays "$RAYS" --reps 1 --threads 1 --no-count -q --json)
 run() {
   local label=$1 backends=$2 only=$3
   valgrind --tool=cachegrind --cache-sim=yes $CACHE --cachegrind-out-file="$OUT/$label.cg" \
-    "$BIN" "${COMMON[@]}" --backend "$backends" --only "$only" >"$OUT/$label.json" 2>"$OUT/$label.log"
+    "$BIN" "${COMMON[@]}" "${SHAPE[@]}" --backend "$backends" --only "$only" >"$OUT/$label.json" 2>"$OUT/$label.log"
   local num='s/,//g'
   local i d1 ll rays
   i=$(grep -E "I *refs:" "$OUT/$label.log" | sed "$num" | awk '{print $4}')
@@ -46,6 +46,14 @@ printf "scene %s, %s rays requested, single thread\n" "$SCENE" "$RAYS"
 printf "%-8s %-8s %-10s %14s %14s %14s\n" backend mode order "instr/ray" "D1 miss/ray" "LLd miss/ray"
 for backends in embree bvh; do
   all=embree; [ "$backends" = bvh ] && all=embree,bvh
+  # One cluster shape for every run of a backend, its own default, given explicitly: both
+  # backends' orderings are then the same one, so the baseline orders exactly what the traced
+  # run orders (with the two defaults the BVH's run would order twice, the baseline once).
+  if [ "$backends" = bvh ]; then
+    SHAPE=(--cluster-angle 45 --cluster-cells 8 --max-cluster 4096)
+  else
+    SHAPE=(--cluster-angle 10 --cluster-cells 0 --max-cluster 1024)
+  fi
   for order in random clustered; do
     read -r bi bd bl _ < <(run "base-$backends-$order" "$all" "$order,none")
     if [ "$backends" = embree ]; then modes="single"; else modes="single cluster"; fi
