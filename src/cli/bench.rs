@@ -1,7 +1,7 @@
 //! `clustray bench`: build a scene's secondary-ray workload once and trace it with every
 //! backend, mode and order; print a table or JSON, run sweeps, write PNG charts.
 
-use super::CliError;
+use super::{CliError, ClusterKnobs};
 use clap::Args;
 use clustray::bench::{
     all_combos, plot, run, BackendKind, BenchConfig, BenchReport, ClusterShape, Combo, Engines,
@@ -61,17 +61,9 @@ pub struct BenchArgs {
     /// Backends to compare, comma-separated: embree, bvh.
     #[arg(long, value_delimiter = ',', default_value = "embree,bvh")]
     pub backend: Vec<String>,
-    /// Direction-cell width epsilon in degrees, (0, 90], for every backend's clustered order
-    /// [default: 10 for embree, 45 for bvh].
-    #[arg(long)]
-    pub cluster_angle: Option<f32>,
-    /// Origin grid cells per axis, 0 = derive from the ray count [default: 0 for embree, 8
-    /// for bvh].
-    #[arg(long)]
-    pub cluster_cells: Option<u32>,
-    /// Largest cluster; larger ones are split [default: 1024 for embree, 4096 for bvh].
-    #[arg(long)]
-    pub max_cluster: Option<u32>,
+    /// Cluster shape of every backend's clustered order.
+    #[command(flatten)]
+    pub cluster: ClusterKnobs,
     /// Time only ORDER,BACKEND[,MODE] (e.g. `clustered,bvh,cluster`); BACKEND `none` orders
     /// but traces nothing (the cache-profiling baseline).
     #[arg(long, value_delimiter = ',')]
@@ -179,10 +171,9 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
             a.scale
         )));
     }
-    let knobs = |base: ClusterParams| base.with(a.cluster_angle, a.cluster_cells, a.max_cluster);
     let (cluster, bvh_cluster) = (
-        knobs(ClusterParams::default()),
-        knobs(ClusterParams::for_bvh()),
+        a.cluster.over(ClusterParams::default()),
+        a.cluster.over(ClusterParams::for_bvh()),
     );
     cluster.validate().map_err(CliError::usage)?;
     bvh_cluster.validate().map_err(CliError::usage)?;

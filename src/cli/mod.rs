@@ -8,7 +8,31 @@ mod gen_scene;
 mod output;
 mod render;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+use clustray::cluster::ClusterParams;
+
+/// The cluster-shape knobs of `render` and `bench`: each replaces that value of the backend's
+/// own default shape (`ClusterParams::default` for Embree, `for_bvh` for the BVH).
+#[derive(Args, Debug)]
+pub struct ClusterKnobs {
+    /// Direction-cell width epsilon in degrees, (0, 90] [default: 10 for embree, 45 for bvh].
+    #[arg(long)]
+    pub cluster_angle: Option<f32>,
+    /// Origin grid cells per axis, 0 = derive from the ray count [default: 0 for embree, 8
+    /// for bvh].
+    #[arg(long)]
+    pub cluster_cells: Option<u32>,
+    /// Largest cluster; larger ones are split [default: 1024 for embree, 4096 for bvh].
+    #[arg(long)]
+    pub max_cluster: Option<u32>,
+}
+
+impl ClusterKnobs {
+    /// `base` with the knobs given replacing its values.
+    pub fn over(&self, base: ClusterParams) -> ClusterParams {
+        base.with(self.cluster_angle, self.cluster_cells, self.max_cluster)
+    }
+}
 
 /// clustray: a CPU ray-stream tracer that traces secondary rays cluster by cluster.
 #[derive(Parser, Debug)]

@@ -1,6 +1,6 @@
 //! `clustray render`: load a scene, render it with the wavefront integrator, write PNG/EXR.
 
-use super::CliError;
+use super::{CliError, ClusterKnobs};
 use clap::Args;
 use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
@@ -32,16 +32,9 @@ pub struct RenderArgs {
     /// Ray order of every depth: generation, random or clustered.
     #[arg(long, default_value = "clustered")]
     pub order: Order,
-    /// Direction-cell width epsilon in degrees, (0, 90] [default: 10; 45 with --backend bvh].
-    #[arg(long)]
-    pub cluster_angle: Option<f32>,
-    /// Origin grid cells per axis, 0 = derive from the ray count [default: 0; 8 with
-    /// --backend bvh].
-    #[arg(long)]
-    pub cluster_cells: Option<u32>,
-    /// Largest cluster; larger ones are split [default: 1024; 4096 with --backend bvh].
-    #[arg(long)]
-    pub max_cluster: Option<u32>,
+    /// Cluster shape (of the chosen backend's default).
+    #[command(flatten)]
+    pub cluster: ClusterKnobs,
     /// Tracing backend: embree or bvh (clustray's own BVH).
     #[arg(long, default_value = "embree")]
     pub backend: String,
@@ -113,12 +106,11 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         max_depth: a.max_depth,
         order: a.order,
         // Each backend's own default shape; the knobs given replace its values.
-        cluster: if a.backend == "bvh" {
+        cluster: a.cluster.over(if a.backend == "bvh" {
             ClusterParams::for_bvh()
         } else {
             ClusterParams::default()
-        }
-        .with(a.cluster_angle, a.cluster_cells, a.max_cluster),
+        }),
         seed: a.seed,
         max_paths: a.max_paths,
         ..RenderSettings::default()
