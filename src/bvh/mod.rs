@@ -19,7 +19,8 @@ mod tri;
 pub use tri::Tri;
 use tri::Tri4;
 
-/// Children per node (a multiple of four: the box test runs on four-lane SSE vectors).
+/// Children per node: eight, one `wide::f32x8` lane per child in the box tests (the
+/// cluster walk's frustum test runs on two four-lane halves).
 pub const ARITY: usize = 8;
 
 use crate::ray::{Ray, RayHit};
