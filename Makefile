@@ -2,7 +2,8 @@
 # each installs what is missing (Debian packages, as root or with sudo), then builds.
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
-APT_PACKAGES := libembree-dev libclang-dev clang libopenexr-dev openexr pkg-config unzip valgrind g++ fonts-dejavu-core cmake
+APT_PACKAGES := libembree-dev libclang-dev clang libopenexr-dev openexr pkg-config unzip valgrind g++ fonts-dejavu-core cmake \
+	libopenmpi-dev openmpi-bin
 CARGO ?= cargo
 
 .PHONY: deps render test lint lib install uninstall
@@ -23,12 +24,20 @@ render: deps
 	$(CARGO) run --release --bin clustray -- render scenes/cornell-box.obj --spp 64 --out cornell.png --exr cornell.exr
 
 # Runs the whole test suite: formatting, lints, unit + integration tests, doctests.
+# Where OpenMPI is installed (`deps` installs it) the tests run with the `mpi` feature: its
+# binary is the plain one unless started by mpirun, and tests/mpi.rs runs it under mpirun (one
+# build of the tests instead of two); lints run without and with it. Without OpenMPI the
+# feature is left out. (Expanded when the recipe runs, after `deps`.)
+MPI_FEATURES = $(shell command -v mpicc >/dev/null 2>&1 && echo --features mpi)
 test: deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings
+	$(if $(MPI_FEATURES),$(CARGO) clippy --all-targets $(MPI_FEATURES) -- -D warnings)
+	$(CARGO) clippy --lib --no-default-features -- -D warnings
 	$(CARGO) test --doc
 	if $(CARGO) nextest --version >/dev/null 2>&1; then \
-	  $(CARGO) nextest run --no-fail-fast; else $(CARGO) test --no-fail-fast; fi
+	  $(CARGO) nextest run $(MPI_FEATURES) --no-fail-fast; \
+	else $(CARGO) test $(MPI_FEATURES) --no-fail-fast; fi
 
 # Installing the C library as a system library: libclustray.so.VERSION with its SONAME link
 # libclustray.so.ABI and the link-time name libclustray.so, include/clustray.h, a pkg-config

@@ -3,7 +3,7 @@
 
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
 use clustray::backend::{Backend, StreamKind};
-use clustray::bvh::{Bvh, ClusterParams, Counters};
+use clustray::bvh::{Bvh, Counters, WalkParams};
 use clustray::embree::Device;
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::{load_obj, LoadOptions, Mesh};
@@ -112,7 +112,7 @@ fn benches(c: &mut Criterion) {
     let bvh = Bvh::build(&m);
     let cl = clustered(&bvh, &m, 100);
     let rnd = random(&m, cl.len());
-    let params = ClusterParams::default();
+    let params = WalkParams::default();
     let dev = Device::new().expect("embree");
     let emb = EmbreeBackend::new(&dev, &m, EmbreeMode::Single).expect("embree");
     let mut g = c.benchmark_group("bvh_trace_bunny");

@@ -3,10 +3,11 @@
 //! rays are born), keys + ordering, and ordering + each cluster task copying its rays (what the
 //! renderer pays per depth). Criterion reports time per ray.
 
-use clustray::bench::{RayKind, Stream};
+use clustray::bench::Stream;
 use clustray::cluster::stream::whole_regions;
 use clustray::cluster::{ClusterParams, KeyBuilder, Order, StreamOrder};
 use clustray::ray::Ray;
+use clustray::rayfile::RayLabel;
 use clustray::scene::Aabb;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::Vec3;
@@ -31,9 +32,8 @@ fn synthetic() -> Stream {
         })
         .collect();
     Stream {
-        name: "synthetic",
-        kind: RayKind::Closest,
-        rays,
+        name: "synthetic".into(),
+        ..Stream::new(RayLabel::Unlabelled, rays)
     }
 }
 

@@ -15,7 +15,7 @@
 use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
 use clustray::backend::{Backend, StreamKind};
-use clustray::bvh::{Bvh, ClusterParams, Counters};
+use clustray::bvh::{Bvh, Counters, WalkParams};
 use clustray::embree::{BuildQuality, Device};
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::{load_obj, Aabb, LoadOptions, Mesh};
@@ -350,7 +350,7 @@ fn trace(
 /// `only` (all if empty), one thread and (when `threads`) all threads, then counters.
 fn perf(n: usize, only: &str, threads: bool) {
     // Cluster tuning from the environment, for experiments.
-    let mut params = ClusterParams::default();
+    let mut params = WalkParams::default();
     if let Some(f) = std::env::var("BVH_FALLBACK")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -411,7 +411,7 @@ fn perf(n: usize, only: &str, threads: bool) {
             EmbreeBackend::with_quality(&dev, m, EmbreeMode::Single, quality).expect("embree");
         let be_single = BvhBackend::from_bvh(bvh.clone(), BvhMode::Single);
         let be_cluster =
-            BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster).with_cluster_params(params);
+            BvhBackend::from_bvh(bvh.clone(), BvhMode::Cluster).with_walk_params(params);
         let mut sorted = rays.clone();
         // BVH_CLUSTER=dcells,obits,min,max overrides the cluster shape, for experiments.
         let shape: Vec<usize> = std::env::var("BVH_CLUSTER")

@@ -39,8 +39,10 @@
 // Opaque to C; safe to share between threads.
 typedef struct clustray_device clustray_device;
 
-// A scene: a triangle mesh with materials and a camera, and the backend's acceleration
+// A scene: a triangle mesh with materials, a camera and a sky, and the backend's acceleration
 // structure over it. Immutable after creation; opaque to C; safe to trace from many threads.
+// Scenes made by `clustray_scene_new_with_sky` share the geometry and the acceleration
+// structure of the scene they come from.
 typedef struct clustray_scene clustray_scene;
 
 // Status code returned by every `clustray_*` function that can fail.
@@ -63,6 +65,27 @@ typedef struct clustray_camera {
     // Vertical field of view in degrees, in (0, 180).
     float fov_y_deg;
 } clustray_camera;
+
+// A ray: points `origin + t * direction` for `t` in `[tnear, tfar]`.
+//
+// The direction need not be normalised (`t` is then in units of its length). `tfar` may be
+// `INFINITY`. A ray whose origin or direction has a NaN or infinite component, whose
+// direction is zero, whose `tnear` or `tfar` is NaN, or whose `tnear > tfar` is *invalid*:
+// it is not traced and reports a miss (closest hit) or "not occluded" (occlusion). A negative
+// `tnear` is treated as 0.
+typedef struct clustray_ray {
+    // Origin x, y, z.
+    float origin[3];
+    // Start of the interval.
+    float tnear;
+    // Direction x, y, z.
+    float direction[3];
+    // End of the interval.
+    float tfar;
+} clustray_ray;
+
+// What a recorded batch of rays is (its label in the ray file).
+typedef uint32_t clustray_ray_kind;
 
 // The order in which a batch of rays is traced. Results never depend on it; only speed does.
 typedef uint32_t clustray_order;
@@ -109,6 +132,30 @@ typedef struct clustray_render_options {
     const int32_t *cancel;
 } clustray_render_options;
 
+// The light from outside a scene (`clustray_scene_new_with_sky`): a constant background or an
+// equirectangular environment map, and an optional sun. Initialise with `clustray_sky_init`;
+// all-zero is the default, a black sky with no sun.
+typedef struct clustray_sky {
+    // Constant background radiance, linear RGB, finite and non-negative; used when `envmap`
+    // is NULL (default black).
+    float environment[3];
+    // NULL (the default) or the path of an equirectangular `.exr` or `.hdr` environment map
+    // (NUL-terminated; +y up, the map's centre towards -z), importance-sampled. It is read
+    // once, by `clustray_scene_new_with_sky`.
+    const char *envmap;
+    // Rotation of the map about +y, degrees (default 0).
+    float envmap_rotate_deg;
+    // Scale of the map's radiance, finite and positive; 0 (the default) means 1.
+    float envmap_scale;
+    // Direction towards the sun (need not be unit length; must be non-zero when the sun is on).
+    float sun_direction[3];
+    // Irradiance the sun gives a surface facing it, linear RGB, finite and non-negative, as
+    // Mitsuba's `directional` emitter; all zero (the default) means no sun.
+    float sun_irradiance[3];
+    // Apparent diameter of the sun in degrees, in [0, 180); 0 (the default) is a delta light.
+    float sun_angle_deg;
+} clustray_sky;
+
 // Options of `clustray_trace` and `clustray_occluded`; initialise with
 // `clustray_trace_options_init` (or zero it: all-zero options are the defaults), then change
 // what you need. Passing NULL uses the defaults.
@@ -125,24 +172,6 @@ typedef struct clustray_trace_options {
     // Varies the random order between batches (default 0).
     uint64_t seed;
 } clustray_trace_options;
-
-// A ray: points `origin + t * direction` for `t` in `[tnear, tfar]`.
-//
-// The direction need not be normalised (`t` is then in units of its length). `tfar` may be
-// `INFINITY`. A ray whose origin or direction has a NaN or infinite component, whose
-// direction is zero, whose `tnear` or `tfar` is NaN, or whose `tnear > tfar` is *invalid*:
-// it is not traced and reports a miss (closest hit) or "not occluded" (occlusion). A negative
-// `tnear` is treated as 0.
-typedef struct clustray_ray {
-    // Origin x, y, z.
-    float origin[3];
-    // Start of the interval.
-    float tnear;
-    // Direction x, y, z.
-    float direction[3];
-    // End of the interval.
-    float tfar;
-} clustray_ray;
 
 // The closest hit of one ray.
 //
@@ -191,6 +220,18 @@ typedef struct clustray_hit {
 
 // The host set the render's cancel flag; nothing was written.
 #define CLUSTRAY_ERROR_CANCELLED 9
+
+// No label: the file's unlabelled rays form one closest-hit stream.
+#define CLUSTRAY_RAYS_UNLABELLED 0
+
+// Camera (primary) rays; `depth` must be 0.
+#define CLUSTRAY_RAYS_CAMERA 1
+
+// Continuation rays after scattering event `depth` (1..=255): closest-hit queries.
+#define CLUSTRAY_RAYS_BOUNCE 2
+
+// Next-event (shadow) rays of scattering vertex `depth` (1..=255): occlusion queries.
+#define CLUSTRAY_RAYS_SHADOW 3
 
 // Embree 3 (the default).
 #define CLUSTRAY_BACKEND_EMBREE 0
@@ -348,6 +389,29 @@ clustray_error clustray_scene_bounds(const struct clustray_scene *scene,
                                      float *out_min,
                                      float *out_max);
 
+// Records `n` rays into the ray stream file `path` (the format `clustray bench --rays-file`
+// reads; see the README): a file ending in `.csv` gets the text format, any other the binary
+// one. `kind` and `depth` label the batch (`CLUSTRAY_RAYS_BOUNCE` with depth 1 = first-bounce
+// rays); with `append` non-zero the batch is added after the rays already in the file (a
+// missing file is created), so the batches of every depth of a render build one file. The file
+// is written to a temporary name and renamed: an error leaves it as it was.
+//
+// `n == 0` writes a file with no new rays (`rays` may then be NULL).
+//
+// Errors: `NULL_ARGUMENT` (`path`, or `rays` with `n > 0`); `INVALID_ARGUMENT` (an unknown
+// kind, a depth that does not fit it, or an invalid ray — NaN, infinite origin, zero
+// direction, `tnear > tfar`, negative `tnear`: the message names its index); `IO` (the file
+// cannot be read back for appending or written).
+//
+// # Safety
+// `rays` is NULL or points to `n` readable rays; `path` is NULL or a NUL-terminated string.
+clustray_error clustray_record_rays(const struct clustray_ray *rays,
+                                    size_t n,
+                                    clustray_ray_kind kind,
+                                    uint32_t depth,
+                                    const char *path,
+                                    uint32_t append);
+
 // Fills `*opts` with the default render options (256x256, 16 spp, max depth 8, automatic
 // order, the default cluster shape, seed 0, the scene's camera, no progress callback, no
 // cancel flag).
@@ -389,6 +453,33 @@ clustray_error clustray_render(const struct clustray_scene *scene,
                                size_t layers_len,
                                float *aovs,
                                size_t aovs_len);
+
+// Fills `*sky` with the default sky: black, no environment map, no sun.
+//
+// Errors: `NULL_ARGUMENT`.
+//
+// # Safety
+// `sky` is NULL or points to a writable `clustray_sky`.
+clustray_error clustray_sky_init(struct clustray_sky *sky);
+
+// Makes a scene lit by `sky` instead of `scene`'s own sky (an OBJ's sidecar sky, or the
+// white environment of `clustray_scene_new_from_arrays`). The new scene shares `scene`'s
+// geometry, materials, camera and acceleration structure — nothing is copied or rebuilt — and
+// holds its own reference to them, so either may be released first. The environment map is
+// read here, once. On success `*out_scene` holds a new reference; on failure it is set to
+// NULL.
+//
+// Errors: `NULL_ARGUMENT`, `INVALID_ARGUMENT` (not a live scene; a negative or non-finite
+// radiance, a zero sun direction, a sun diameter outside [0, 180), a bad map scale — the
+// message names the field), `IO` (the environment map cannot be read or decoded; the message
+// names the file).
+//
+// # Safety
+// `scene` is NULL or a live scene; `sky` is NULL or readable, its `envmap` NULL or a
+// NUL-terminated string; `out_scene` is NULL or points to writable storage for one pointer.
+clustray_error clustray_scene_new_with_sky(const struct clustray_scene *scene,
+                                           const struct clustray_sky *sky,
+                                           struct clustray_scene **out_scene);
 
 // Fills `*opts` with the default trace options: clustered order, seed 0, and the default
 // cluster shape (all three knobs 0: 45-degree direction cells, 8 origin cells per axis,

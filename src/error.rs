@@ -63,6 +63,24 @@ pub enum Error {
     /// The sky could not be built.
     #[error(transparent)]
     Sky(#[from] crate::sky::SkyError),
+    /// A ray stream file could not be read (file, byte offset and reason).
+    #[error(transparent)]
+    RayFile(#[from] crate::rayfile::RayFileError),
+    /// A ray label (stream name or binary kind and depth) is not valid.
+    #[error(transparent)]
+    RayLabel(#[from] crate::rayfile::LabelError),
+    /// A ray of a list breaks the rules of a ray file (index, field and reason).
+    #[error(transparent)]
+    InvalidRay(#[from] crate::rayfile::InvalidRay),
+    /// An image file cannot be used as a texture.
+    #[error(transparent)]
+    Texture(#[from] crate::scene::TextureError),
+    /// An order name is not one of those expected.
+    #[error(transparent)]
+    UnknownOrder(#[from] crate::cluster::UnknownOrder),
+    /// Hardware event counters could not be opened or read.
+    #[error(transparent)]
+    Counters(#[from] crate::bench::counters::CounterError),
     /// A file could not be read or written (the message names it).
     #[error("{path}: {message}")]
     File {
@@ -74,6 +92,22 @@ pub enum Error {
     /// The request does not fit the memory available (sizes named in the message).
     #[error("{0}")]
     Memory(String),
+    /// The worker threads could not be started.
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads {
+        /// How many were asked for.
+        threads: usize,
+        /// The operating system's reason.
+        message: String,
+    },
+    /// A JSON document (a saved bench report) could not be read.
+    #[error("not a {what}: {message}")]
+    Json {
+        /// What the text should have been ("clustray bench report").
+        what: &'static str,
+        /// The parser's message, with line and column.
+        message: String,
+    },
 }
 
 /// The crate's result type.

@@ -175,3 +175,11 @@ const _: () = {
     assert!(offset_of!(Hit, inst_id) == offset_of!(rtc::RTCHit, instID));
     assert!(offset_of!(RayHit, hit) == offset_of!(rtc::RTCRayHit, hit));
 };
+
+/// A test both backends apply to every candidate hit before accepting it (alpha cut-outs):
+/// a rejected hit is as if the triangle were not there at that point, so the ray goes on
+/// from where it is, with no new ray and no offset.
+pub trait HitFilter: Send + Sync + std::fmt::Debug {
+    /// True if the hit at barycentrics `(u, v)` of mesh triangle `prim` is to be ignored.
+    fn rejects(&self, prim: u32, u: f32, v: f32) -> bool;
+}

@@ -6,7 +6,7 @@ mod util;
 use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
 use clustray::backend::{Backend, StreamKind};
-use clustray::bvh::{Bvh, ClusterParams, Counters};
+use clustray::bvh::{Bvh, Counters, Isa, WalkParams};
 use clustray::embree::Device;
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::Mesh;
@@ -20,6 +20,7 @@ fn t_on(mesh: &Mesh, r: &Ray, prim: u32) -> Option<f32> {
     let one = Mesh {
         positions: vec![a.into(), b.into(), c.into()],
         normals: None,
+        uvs: None,
         indices: vec![[0, 1, 2]],
         material_ids: vec![0],
     };
@@ -141,7 +142,7 @@ fn occlusion_agree(name: &str, mesh: &Mesh, rays: &[RayHit]) {
     let mut cnt = Counters::default();
     single
         .bvh()
-        .occluded_cluster::<false>(&mut c, &ClusterParams::default(), &mut cnt);
+        .occluded_cluster::<false>(&mut c, &WalkParams::default(), &mut cnt);
     let mut blocked = 0;
     let mut disagree = 0;
     for i in 0..a.len() {
@@ -234,7 +235,7 @@ fn cluster_equals_single(name: &str, mesh: &Mesh, rays: &[RayHit], per: usize) {
     let mut c = Counters::default();
     bvh.intersect_rays::<true>(&mut s, &mut c);
     for fallback in [1usize, 8, 64] {
-        let params = ClusterParams { fallback };
+        let params = WalkParams { fallback };
         let mut k = rays.to_vec();
         let mut cc = Counters::default();
         for ch in k.chunks_mut(per) {
@@ -322,10 +323,9 @@ fn backend_modes_agree() {
     assert_eq!(BvhMode::parse("x"), None);
 }
 
-#[test]
-fn nan_and_odd_rays() {
-    let m = soup(5_000, 41);
-    let bvh = Bvh::build(&m);
+/// Rays with NaN, infinite, zero and tiny components, odd `tnear`/`tfar`, and axis-parallel
+/// rays starting exactly on box planes.
+fn odd_rays(m: &Mesh) -> Vec<RayHit> {
     let mut rays = Vec::new();
     let vals = [
         0.0f32,
@@ -365,13 +365,21 @@ fn nan_and_odd_rays() {
             rays.push(RayHit::new(Ray::new(a - d * 0.5, d, 0.0, f32::INFINITY, 0)));
         }
     }
+    rays
+}
+
+#[test]
+fn nan_and_odd_rays() {
+    let m = soup(5_000, 41);
+    let bvh = Bvh::build(&m);
+    let rays = odd_rays(&m);
     let mut a = rays.clone();
     let mut b = rays.clone();
     let mut c = Counters::default();
     bvh.intersect_rays::<false>(&mut a, &mut c);
     bvh.intersect_rays::<false>(&mut b, &mut c);
     let mut k = rays.clone();
-    bvh.intersect_cluster::<false>(&mut k, &ClusterParams::default(), &mut c);
+    bvh.intersect_cluster::<false>(&mut k, &WalkParams::default(), &mut c);
     for i in 0..rays.len() {
         assert_eq!(bits(&a[i]), bits(&b[i]));
         assert_eq!(bits(&a[i]), bits(&k[i]), "ray {i} {:?}", rays[i].ray);
@@ -379,7 +387,7 @@ fn nan_and_odd_rays() {
     let mut s: Vec<Ray> = rays.iter().map(|r| r.ray).collect();
     let mut s2 = s.clone();
     bvh.occluded_rays::<false>(&mut s, &mut c);
-    bvh.occluded_cluster::<false>(&mut s2, &ClusterParams::default(), &mut c);
+    bvh.occluded_cluster::<false>(&mut s2, &WalkParams::default(), &mut c);
     for i in 0..s.len() {
         assert_eq!(s[i].tfar.to_bits(), s2[i].tfar.to_bits());
     }
@@ -428,7 +436,7 @@ fn last_occluder_cache_never_changes_an_answer() {
     bvh.occluded_rays::<false>(&mut a, &mut c);
     let mut b = rays.clone();
     for ch in b.chunks_mut(64) {
-        bvh.occluded_cluster::<false>(ch, &ClusterParams::default(), &mut c);
+        bvh.occluded_cluster::<false>(ch, &WalkParams::default(), &mut c);
     }
     let blocked = fresh.iter().filter(|&&x| x).count();
     for i in 0..rays.len() {
@@ -501,9 +509,33 @@ fn rays_through_shared_vertices_and_edges_never_slip_through() {
         material_ids: vec![0; indices.len()],
         positions,
         normals: None,
+        uvs: None,
         indices,
     };
-    let bvh = Bvh::build(&mesh);
+    // The rays continue the mesh's random sequence (as before the test ran per ISA).
+    let g0 = g;
+    for isa in Isa::all_available() {
+        let bvh = Bvh::build(&mesh).with_isa(isa).expect("available");
+        let misses = slip_through(&mesh, &bvh, n, &id, g0);
+        assert_eq!(misses, 0, "{isa}: {misses} rays slipped through the field");
+    }
+}
+
+/// The rays of [`rays_through_shared_vertices_and_edges_never_slip_through`] on `bvh` (the
+/// same rays on every call): how many miss.
+fn slip_through(
+    mesh: &Mesh,
+    bvh: &Bvh,
+    n: usize,
+    id: &dyn Fn(usize, usize) -> u32,
+    mut g: u64,
+) -> usize {
+    let mut rnd = || {
+        g = g
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (g >> 40) as f32 / (1u64 << 24) as f32
+    };
     let (mut rays, mut misses) = (0, 0);
     for j in 1..n {
         for i in 1..n {
@@ -532,8 +564,249 @@ fn rays_through_shared_vertices_and_edges_never_slip_through() {
             }
         }
     }
-    assert_eq!(
-        misses, 0,
-        "{misses} of {rays} rays slipped through the field"
+    assert!(rays > 30_000, "only {rays} rays");
+    misses
+}
+
+/// Hits of `rays` on `bvh`: single-ray closest hits, the cluster walk's (chunks of `per`), and
+/// both occlusion walks on rays cut to half the distance to the closest hit or to `reach`.
+fn all_answers(bvh: &Bvh, rays: &[RayHit], per: usize, reach: f32) -> Vec<[u32; 9]> {
+    let mut c = Counters::default();
+    let params = WalkParams::default();
+    let mut single = rays.to_vec();
+    bvh.intersect_rays::<false>(&mut single, &mut c);
+    let mut cluster = rays.to_vec();
+    for ch in cluster.chunks_mut(per) {
+        bvh.intersect_cluster::<true>(ch, &params, &mut c);
+    }
+    let mut shadow: Vec<Ray> = rays
+        .iter()
+        .zip(&single)
+        .enumerate()
+        .map(|(i, (r, h))| {
+            let mut s = r.ray;
+            s.tfar = if i % 2 == 0 && h.is_hit() {
+                h.ray.tfar * 0.5
+            } else {
+                reach
+            };
+            s
+        })
+        .collect();
+    let mut shadow_c = shadow.clone();
+    bvh.occluded_rays::<false>(&mut shadow, &mut c);
+    for ch in shadow_c.chunks_mut(per) {
+        bvh.occluded_cluster::<false>(ch, &params, &mut c);
+    }
+    let mut out: Vec<[u32; 9]> = single.iter().chain(&cluster).map(bits).collect();
+    out.extend(
+        shadow
+            .iter()
+            .chain(&shadow_c)
+            .map(|s| [s.tfar.to_bits(), 0, 0, 0, 0, 0, 0, 0, 0]),
     );
+    out
+}
+
+/// Every instruction set this CPU runs gives the same answers, bit for bit (t, prim_id,
+/// u, v, ng, and occlusion), in single-ray and cluster walks, on the ray sets of the tests
+/// above: random and bounce rays on the soup, the Cornell box, the bunny and the conference
+/// room, clustered rays, and the odd rays of `nan_and_odd_rays`'s kind.
+#[test]
+fn every_isa_gives_the_same_hits() {
+    let isas = Isa::all_available();
+    eprintln!("instruction sets: {isas:?}");
+    let mut sets: Vec<(&str, Mesh, Vec<RayHit>, usize)> = Vec::new();
+    let m = soup(30_000, 11);
+    let b = Bvh::build(&m);
+    let mut r = random_rays(&m, 15_000, 12);
+    r.extend(cluster_rays(&b, &m, 40, 256, 0.05, 22));
+    r.extend(odd_rays(&m));
+    sets.push(("soup", m, r, 256));
+    for (zip, obj, seed) in [
+        ("CornellBox.zip", "CornellBox-Original.obj", 13),
+        ("bunny.zip", "bunny.obj", 16),
+        ("conference.zip", "conference.obj", 18),
+    ] {
+        let m = shared_scene(zip, obj);
+        let b = Bvh::build(&m);
+        let mut r = random_rays(&m, 15_000, seed);
+        r.extend(bounce_rays(&b, &m, 10_000, seed + 1));
+        sort_clustered(&mut r, m.bounds(), 4, 3);
+        sets.push((obj, m, r, 512));
+    }
+    for (name, m, rays, per) in &sets {
+        let bvh = Bvh::build(m);
+        let reach = m.bounds().extent().length();
+        let want = all_answers(
+            &bvh.clone().with_isa(Isa::Baseline).expect("baseline"),
+            rays,
+            *per,
+            reach,
+        );
+        let hits = want[..rays.len()]
+            .iter()
+            .filter(|b| b[1] != u32::MAX)
+            .count();
+        assert!(hits > rays.len() / 10, "{name}: only {hits} hits");
+        for &isa in &isas {
+            let got = all_answers(
+                &bvh.clone().with_isa(isa).expect("available"),
+                rays,
+                *per,
+                reach,
+            );
+            for (i, (w, g)) in want.iter().zip(&got).enumerate() {
+                assert_eq!(w, g, "{name}, {isa} vs baseline: answer {i}");
+            }
+        }
+        eprintln!("{name}: {} rays, {hits} hits, same on {isas:?}", rays.len());
+    }
+}
+
+/// A hit filter for the tests: a checkerboard over each triangle's barycentrics (six by six
+/// cells, shifted by the triangle's index), about half of every triangle a hole.
+#[derive(Debug)]
+struct Checker;
+
+impl clustray::ray::HitFilter for Checker {
+    fn rejects(&self, prim: u32, u: f32, v: f32) -> bool {
+        ((u * 6.0) as u32 + (v * 6.0) as u32 + prim) % 2 == 1
+    }
+}
+
+/// Alpha cut-outs in the BVH's leaves, on every instruction set this CPU runs and in every
+/// walk (single-ray, cluster, from a ray class's entry cut; closest hit and occlusion): each
+/// answer is the brute-force one, every triangle tested alone (whose `t`, `u`, `v` are those
+/// of the whole tree bit for bit) with its rejected hits dropped, the closest kept hit taken
+/// (lower `prim_id` on a tie), and a ray occluded iff a kept hit lies within its `tfar`. The
+/// soup's leaves hold up to eight triangles, so both the four- and the eight-lane leaf tests
+/// run, and the last-occluder cache does too.
+#[test]
+fn alpha_filter_is_exact_on_every_isa_and_walk() {
+    use clustray::ray::HitFilter;
+    let mesh = soup(400, 21);
+    let plain = Bvh::build(&mesh);
+    let mut rays = random_rays(&mesh, 3000, 22);
+    rays.extend(cluster_rays(&plain, &mesh, 12, 128, 0.05, 23));
+    // Brute force: every triangle alone, unfiltered, each ray to infinity.
+    let mut cands: Vec<Vec<(f32, u32, f32, f32)>> = vec![Vec::new(); rays.len()];
+    for k in 0..mesh.triangle_count() {
+        let [a, b, c] = mesh.triangle(k);
+        let one = Mesh {
+            positions: vec![a.into(), b.into(), c.into()],
+            normals: None,
+            uvs: None,
+            indices: vec![[0, 1, 2]],
+            material_ids: vec![0],
+        };
+        let mut h = rays.clone();
+        Bvh::build(&one).intersect_rays::<false>(&mut h, &mut Counters::default());
+        for (i, r) in h.iter().enumerate() {
+            if r.is_hit() {
+                cands[i].push((r.ray.tfar, k as u32, r.hit.u, r.hit.v));
+            }
+        }
+    }
+    let kept = |i: usize| {
+        cands[i]
+            .iter()
+            .filter(|&&(_, p, u, v)| !Checker.rejects(p, u, v))
+    };
+    // (t, prim, u, v) of the closest kept hit of each ray.
+    let want: Vec<Option<(f32, u32, f32, f32)>> = (0..rays.len())
+        .map(|i| {
+            kept(i)
+                .copied()
+                .min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)))
+        })
+        .collect();
+    let holes = (0..rays.len())
+        .filter(|&i| {
+            let first = cands[i].iter().min_by(|x, y| x.0.total_cmp(&y.0));
+            first.is_some_and(|f| Checker.rejects(f.1, f.2, f.3))
+        })
+        .count();
+    let hits = want.iter().flatten().count();
+    assert!(
+        holes > 300 && hits > 1000,
+        "{holes} rays through a hole, {hits} hits"
+    );
+    // Shadow rays: to half the kept hit, past it, or to the bounds' size.
+    let reach = mesh.bounds().extent().length();
+    let shadow: Vec<Ray> = rays
+        .iter()
+        .zip(&want)
+        .enumerate()
+        .map(|(i, (r, w))| {
+            let mut s = r.ray;
+            s.tfar = match (i % 3, w) {
+                (0, Some(w)) => w.0 * 0.5,
+                (1, Some(w)) => w.0 * 1.5,
+                _ => reach,
+            };
+            s
+        })
+        .collect();
+    let blocked: Vec<bool> = shadow
+        .iter()
+        .enumerate()
+        .map(|(i, s)| kept(i).any(|&(t, ..)| t <= s.tfar))
+        .collect();
+    let check_hits = |what: &str, got: &[RayHit]| {
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            let g = g.is_hit().then(|| {
+                (
+                    g.ray.tfar.to_bits(),
+                    g.hit.prim_id,
+                    g.hit.u.to_bits(),
+                    g.hit.v.to_bits(),
+                )
+            });
+            let w = w.map(|(t, p, u, v)| (t.to_bits(), p, u.to_bits(), v.to_bits()));
+            assert_eq!(g, w, "{what}: ray {i}");
+        }
+    };
+    let check_blocked = |what: &str, got: &[Ray]| {
+        for (i, (g, &w)) in got.iter().zip(&blocked).enumerate() {
+            assert_eq!(g.is_occluded(), w, "{what}: shadow ray {i}");
+        }
+    };
+    let per = 128;
+    let params = WalkParams::default();
+    for isa in Isa::all_available() {
+        let mut bvh = plain.clone().with_isa(isa).expect("available");
+        bvh.set_hit_filter(Some(std::sync::Arc::new(Checker)));
+        let mut c = Counters::default();
+        let mut h = rays.clone();
+        bvh.intersect_rays::<false>(&mut h, &mut c);
+        check_hits(&format!("{isa} single"), &h);
+        let mut h = rays.clone();
+        for ch in h.chunks_mut(per) {
+            bvh.intersect_cluster::<true>(ch, &params, &mut c);
+        }
+        check_hits(&format!("{isa} cluster"), &h);
+        let mut h = rays.clone();
+        for ch in h.chunks_mut(per) {
+            let plain_rays: Vec<Ray> = ch.iter().map(|r| r.ray).collect();
+            let cut = bvh.entry_cut(&plain_rays, 16);
+            bvh.intersect_from_cut::<false>(&cut, ch, &mut c);
+        }
+        check_hits(&format!("{isa} entry cut"), &h);
+        let mut s = shadow.clone();
+        bvh.occluded_rays::<false>(&mut s, &mut c);
+        check_blocked(&format!("{isa} single"), &s);
+        let mut s = shadow.clone();
+        for ch in s.chunks_mut(per) {
+            bvh.occluded_cluster::<false>(ch, &params, &mut c);
+        }
+        check_blocked(&format!("{isa} cluster"), &s);
+        let mut s = shadow.clone();
+        for ch in s.chunks_mut(per) {
+            let cut = bvh.entry_cut(ch, 16);
+            bvh.occluded_from_cut::<false>(&cut, ch, &mut c);
+        }
+        check_blocked(&format!("{isa} entry cut"), &s);
+        eprintln!("{isa}: {hits} hits, {holes} rays through a hole: exact in every walk");
+    }
 }

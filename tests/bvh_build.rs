@@ -152,6 +152,7 @@ fn identical_triangles_and_all_invalid() {
     let m = Mesh {
         positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
         normals: None,
+        uvs: None,
         indices: vec![[0, 1, 2]; 5000],
         material_ids: vec![0; 5000],
     };
@@ -170,6 +171,7 @@ fn identical_triangles_and_all_invalid() {
     let m = Mesh {
         positions: vec![[f32::NAN; 3]; 3],
         normals: None,
+        uvs: None,
         indices: vec![[0, 1, 2]; 10],
         material_ids: vec![0; 10],
     };

@@ -1,6 +1,8 @@
 //! The C ABI called from Rust, the way a C host calls it: handles, error codes and messages,
 //! NULL and bad arguments, NaN rays, result order, concurrency, rendering.
 
+mod common;
+
 use clustray::capi::*;
 use std::ffi::{CStr, CString};
 use std::path::{Path, PathBuf};
@@ -1046,5 +1048,293 @@ fn render_reports_progress_and_stops_when_cancelled() {
         assert!(out.iter().all(|&v| v == -3.0));
         assert!(t.elapsed().as_secs_f64() < 20.0, "{:?}", t.elapsed());
         flag.store(0, Ordering::Relaxed);
+    }
+}
+
+/// A 2 x 2 quad in the z = 0 plane facing +z, seen head-on from (0, 0, 1): every pixel sees it.
+fn facing_quad(dev: &Device) -> (Scene, clustray_render_options) {
+    let positions = [
+        -1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 1.0, 1.0, 0.0, -1.0, 1.0, 0.0,
+    ];
+    let scene = Scene::arrays(dev, &positions, &[0, 1, 2, 0, 2, 3]);
+    let mut o = small_render(CLUSTRAY_ORDER_CLUSTERED);
+    o.use_camera = 1;
+    o.camera = clustray_camera {
+        position: [0.0, 0.0, 1.0],
+        target: [0.0, 0.0, 0.0],
+        up: [0.0, 1.0, 0.0],
+        fov_y_deg: 40.0,
+    };
+    (scene, o)
+}
+
+fn default_sky() -> clustray_sky {
+    let mut s = clustray_sky {
+        environment: [9.0; 3],
+        envmap: c"junk".as_ptr(),
+        envmap_rotate_deg: 9.0,
+        envmap_scale: 9.0,
+        sun_direction: [9.0; 3],
+        sun_irradiance: [9.0; 3],
+        sun_angle_deg: 9.0,
+    };
+    // SAFETY: valid out-pointer.
+    ok(unsafe { clustray_sky_init(&mut s) });
+    s
+}
+
+fn relit(scene: &Scene, sky: &clustray_sky) -> Result<Scene, (clustray_error, String)> {
+    let mut out = null_mut();
+    // SAFETY: live scene, readable sky, valid out-pointer.
+    let code = unsafe { clustray_scene_new_with_sky(scene.0, sky, &mut out) };
+    if code == CLUSTRAY_OK {
+        Ok(Scene(out))
+    } else {
+        assert!(out.is_null(), "out_scene not NULL after an error");
+        Err((code, last_message()))
+    }
+}
+
+fn render_rgb(scene: &Scene, o: &clustray_render_options) -> Vec<[f32; 3]> {
+    let n = (o.width * o.height * 4) as usize;
+    let mut rgba = vec![f32::NAN; n];
+    // SAFETY: a buffer of n floats; no layers or AOVs.
+    ok(unsafe {
+        clustray_render(
+            scene.0,
+            o,
+            rgba.as_mut_ptr(),
+            n,
+            null_mut(),
+            0,
+            null_mut(),
+            0,
+        )
+    });
+    rgba.chunks(4).map(|p| [p[0], p[1], p[2]]).collect()
+}
+
+fn assert_all_near(px: &[[f32; 3]], want: [f32; 3], rel: f32, what: &str) {
+    for (i, p) in px.iter().enumerate() {
+        for c in 0..3 {
+            assert!(
+                (p[c] - want[c]).abs() <= rel * want[c].max(1e-3),
+                "{what}: pixel {i} channel {c} = {}, expected {}",
+                p[c],
+                want[c]
+            );
+        }
+    }
+}
+
+/// Closed forms through the C ABI: a grey (albedo 0.5) Lambertian quad under a constant sky
+/// returns albedo * L; facing a delta sun of irradiance E it returns albedo * E / pi. Both are
+/// exact per sample (cosine-sampled BSDF ray to a constant sky; next-event to a delta sun).
+#[test]
+fn relit_scenes_match_closed_forms_and_share_the_geometry() {
+    let dev = Device::new(CLUSTRAY_BACKEND_EMBREE, 2);
+    let (scene, o) = facing_quad(&dev);
+    // The arrays scene's own sky: white, radiance 1.
+    assert_all_near(&render_rgb(&scene, &o), [0.5; 3], 1e-4, "own sky");
+
+    let mut sky = default_sky();
+    sky.environment = [0.2, 0.4, 0.8];
+    let blue = relit(&scene, &sky).unwrap_or_else(|e| panic!("{e:?}"));
+    let mut sky = default_sky();
+    sky.sun_direction = [0.0, 0.0, 3.0];
+    sky.sun_irradiance = [1.0, 2.0, 3.0];
+    let sun = relit(&scene, &sky).unwrap_or_else(|e| panic!("{e:?}"));
+    // The relit scenes keep the geometry alive on their own.
+    drop(scene);
+    for order in [
+        CLUSTRAY_ORDER_CLUSTERED,
+        CLUSTRAY_ORDER_GENERATION,
+        CLUSTRAY_ORDER_RANDOM,
+    ] {
+        let o = clustray_render_options { order, ..o };
+        assert_all_near(
+            &render_rgb(&blue, &o),
+            [0.1, 0.2, 0.4],
+            1e-4,
+            "constant sky",
+        );
+        let pi = std::f32::consts::PI;
+        assert_all_near(
+            &render_rgb(&sun, &o),
+            [0.5 / pi, 1.0 / pi, 1.5 / pi],
+            1e-4,
+            "sun",
+        );
+    }
+}
+
+/// A constant environment map is a white furnace: albedo * radiance, up to sampling noise.
+#[test]
+fn relit_by_an_environment_map() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("capi-envmap");
+    std::fs::create_dir_all(&dir).unwrap();
+    let map = dir.join("grey.exr");
+    let texels = vec![[0.6f32, 0.6, 0.6]; 32 * 16];
+    clustray::image_io::write_exr(
+        &map,
+        32,
+        16,
+        &[clustray::image_io::ExrLayer::rgb("", &texels)],
+    )
+    .unwrap();
+    let dev = Device::new(CLUSTRAY_BACKEND_BVH, 2);
+    let (scene, mut o) = facing_quad(&dev);
+    o.spp = 16;
+    let path = CString::new(map.to_str().unwrap()).unwrap();
+    let mut sky = default_sky();
+    sky.envmap = path.as_ptr();
+    sky.envmap_rotate_deg = 30.0;
+    let lit = relit(&scene, &sky).unwrap_or_else(|e| panic!("{e:?}"));
+    let px = render_rgb(&lit, &o);
+    let mean = px.iter().map(|p| p[0] + p[1] + p[2]).sum::<f32>() / (3 * px.len()) as f32;
+    assert!((mean - 0.3).abs() < 0.3 * 0.02, "mean {mean}, expected 0.3");
+}
+
+#[test]
+fn bad_skies_are_reported_and_make_no_scene() {
+    let dev = Device::new(CLUSTRAY_BACKEND_EMBREE, 1);
+    let (scene, _) = facing_quad(&dev);
+    let mut out = null_mut();
+    // SAFETY: NULL sky is the error under test.
+    let code = unsafe { clustray_scene_new_with_sky(scene.0, null(), &mut out) };
+    assert_eq!(code, CLUSTRAY_ERROR_NULL_ARGUMENT);
+    assert!(out.is_null());
+
+    let missing = CString::new("/nonexistent/sky.exr").unwrap();
+    let mut sky = default_sky();
+    sky.envmap = missing.as_ptr();
+    let (code, msg) = relit(&scene, &sky).err().expect("missing map accepted");
+    assert_eq!(code, CLUSTRAY_ERROR_IO, "{msg}");
+    assert!(msg.contains("/nonexistent/sky.exr"), "{msg}");
+
+    type BreakSky = fn(&mut clustray_sky);
+    let cases: [(&str, BreakSky); 5] = [
+        ("environment", |s| s.environment = [0.0, -1.0, 0.0]),
+        ("environment", |s| s.environment = [f32::NAN, 0.0, 0.0]),
+        ("sun", |s| s.sun_irradiance = [1.0; 3]),
+        ("sun", |s| {
+            s.sun_irradiance = [1.0; 3];
+            s.sun_direction = [0.0, 1.0, 0.0];
+            s.sun_angle_deg = 200.0;
+        }),
+        ("envmap_scale", |s| {
+            s.envmap = c"/nonexistent/sky.exr".as_ptr();
+            s.envmap_scale = -2.0;
+        }),
+    ];
+    for (field, make) in cases {
+        let mut sky = default_sky();
+        make(&mut sky);
+        let (code, msg) = relit(&scene, &sky).err().expect("bad sky accepted");
+        assert_eq!(code, CLUSTRAY_ERROR_INVALID_ARGUMENT, "{msg}");
+        assert!(msg.contains(field), "{field}: {msg}");
+    }
+}
+
+/// `clustray_render` of the textured Cornell box (a checker `map_Kd` floor, an alpha-cut leaf)
+/// on both backends is the library's render of that scene, built with its alpha mask, bit for
+/// bit (the library's image is checked against Mitsuba 3 in tests/render_textured.rs); and the
+/// maps matter: without them the same scene renders differently.
+#[test]
+fn render_shows_the_scenes_textures_and_cut_outs() {
+    use clustray::render::{render, Control, RenderSettings};
+    use clustray::scene::{load_obj, AlphaMask};
+
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = root.join("scenes/cornell-textured.obj");
+    let scene = load_obj(&path, &Default::default()).expect("textured scene");
+    assert!(
+        AlphaMask::of_scene(&scene).is_some(),
+        "the scene has a cut-out"
+    );
+    // The same scene without its maps (the MTL's map lines dropped), in a scratch directory.
+    let plain = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("capi_untextured");
+    std::fs::create_dir_all(&plain).unwrap();
+    for ext in ["obj", "toml"] {
+        std::fs::copy(
+            path.with_extension(ext),
+            plain.join(format!("cornell-textured.{ext}")),
+        )
+        .unwrap();
+    }
+    let mtl = std::fs::read_to_string(path.with_extension("mtl")).unwrap();
+    let mtl: String = mtl
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("map_"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(plain.join("cornell-textured.mtl"), mtl).unwrap();
+
+    let mut o = small_render(CLUSTRAY_ORDER_CLUSTERED);
+    (o.width, o.height, o.spp) = (32, 32, 8);
+    let n = (o.width * o.height * 4) as usize;
+    let c_render = |dev: &Device, file: &Path| {
+        let scene = Scene::obj(dev, file);
+        let mut rgba = vec![f32::NAN; n];
+        // SAFETY: a buffer of n floats; layers and AOVs NULL.
+        ok(unsafe {
+            clustray_render(
+                scene.0,
+                &o,
+                rgba.as_mut_ptr(),
+                n,
+                null_mut(),
+                0,
+                null_mut(),
+                0,
+            )
+        });
+        rgba
+    };
+    let lib_backends = common::alpha_backends(&scene);
+    for (kind, lib) in [CLUSTRAY_BACKEND_EMBREE, CLUSTRAY_BACKEND_BVH]
+        .into_iter()
+        .zip(lib_backends.iter().map(|(_, b)| b))
+    {
+        let dev = Device::new(kind, 2);
+        let got = c_render(&dev, &path);
+        // The library's image, in another ray order (the image does not depend on it).
+        let s = RenderSettings {
+            width: o.width,
+            height: o.height,
+            spp: o.spp,
+            max_depth: o.max_depth,
+            seed: o.seed,
+            order: clustray::cluster::Order::Generation,
+            ..RenderSettings::default()
+        };
+        let (film, _) = render(&scene, lib.as_ref(), &s, &mut Control::default()).unwrap();
+        let want: Vec<u32> = film
+            .beauty_mean()
+            .iter()
+            .flat_map(|p| [p.x, p.y, p.z, 1.0])
+            .map(f32::to_bits)
+            .collect();
+        let got_bits: Vec<u32> = got.iter().map(|v| v.to_bits()).collect();
+        assert!(
+            got_bits == want,
+            "{}: C ABI image differs from the library's",
+            lib.name()
+        );
+        let untextured = c_render(&dev, &plain.join("cornell-textured.obj"));
+        // The floor's checker and the leaf's holes change whole pixels (paths with the same
+        // random numbers otherwise: the differences are the maps' alone).
+        let mean = got.iter().sum::<f32>() / n as f32;
+        let changed = got
+            .chunks(4)
+            .zip(untextured.chunks(4))
+            .filter(|(a, b)| (0..3).any(|c| (a[c] - b[c]).abs() > 0.25 * mean))
+            .count();
+        assert!(
+            changed * 64 >= n / 4,
+            "{}: the maps change {changed} of {} pixels by more than a quarter of the image mean {mean}",
+            lib.name(),
+            n / 4
+        );
     }
 }

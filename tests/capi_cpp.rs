@@ -19,19 +19,25 @@ fn cpp_host_builds_with_warnings_as_errors_and_passes() {
     assert!(out.contains("clustered == random == generation"), "{out}");
     assert!(out.contains("rendered 64x64"), "{out}");
 
-    if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some() || !have("valgrind") {
-        eprintln!("valgrind not run (not installed, or CLUSTRAY_SKIP_VALGRIND set)");
+    // valgrind is part of the set-up (`make deps`): missing, it fails the test below; only an
+    // explicit CLUSTRAY_SKIP_VALGRIND skips it.
+    if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some() {
+        eprintln!("valgrind not run (CLUSTRAY_SKIP_VALGRIND set)");
         return;
     }
+    assert!(have("valgrind"), "valgrind is not installed (make deps)");
     // Definite leaks and memory errors fail; "still reachable" blocks of Embree's and TBB's
     // process-lifetime pools are not errors. The suppression file lists known reports from
-    // those libraries (never from clustray).
+    // those libraries (never from clustray). Valgrind runs one thread at a time: without its
+    // fair lock the host's canceller thread can starve behind the render's busy workers until
+    // the render has finished (seen on a loaded CI machine).
     let supp = root().join("examples/cpp/valgrind.supp");
     let supp_arg = format!("--suppressions={}", supp.display());
     let out = stage.run(
         &[
             "valgrind",
             "--error-exitcode=1",
+            "--fair-sched=yes",
             "--leak-check=full",
             "--errors-for-leak-kinds=definite",
             "--show-leak-kinds=definite",
@@ -49,6 +55,7 @@ fn cpp_host_builds_with_warnings_as_errors_and_passes() {
     let leaky = std::process::Command::new("valgrind")
         .args([
             "--error-exitcode=1",
+            "--fair-sched=yes",
             "--leak-check=full",
             "--errors-for-leak-kinds=definite,possible",
             "-q",

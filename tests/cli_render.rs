@@ -173,6 +173,7 @@ fn bad_parameters_exit_2_with_one_line_before_work() {
         (vec!["--cluster-cells", "100000"], "--cluster-cells"),
         (vec!["--backend", "optix"], "--backend"),
         (vec!["--embree-mode", "fast"], "--embree-mode"),
+        (vec!["--build-quality", "best"], "--build-quality"),
         (vec!["--order", "sideways"], "sideways"),
         (vec!["--threads", "0"], "--threads"),
         (vec!["--spp", "-3"], "-3"),
@@ -214,4 +215,66 @@ fn missing_scene_is_named() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_ne!(out.status.code(), Some(0));
     assert!(err.contains("/no/such/scene.obj"), "{err}");
+}
+
+#[test]
+fn summary_gives_load_and_build_time_and_the_build_quality() {
+    let dir = tmpdir("cli_quality");
+    for (backend, quality, expect) in [
+        ("embree", None, "high"),
+        ("embree", Some("low"), "low"),
+        ("bvh", Some("medium"), "medium"),
+    ] {
+        let png = dir.join("q.png").display().to_string();
+        let stats = dir.join("q.json").display().to_string();
+        let s = scene();
+        let mut args = vec![
+            "render",
+            &s,
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--spp",
+            "1",
+            "--backend",
+            backend,
+            "--out",
+            &png,
+            "--stats-json",
+            &stats,
+        ];
+        if let Some(q) = quality {
+            args.extend(["--build-quality", q]);
+        }
+        let out = clustray(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = String::from_utf8_lossy(&out.stdout);
+        let first = text.lines().next().unwrap();
+        // The established fields first, the new ones at the end.
+        assert!(first.starts_with("rendered "), "{first}");
+        let (head, tail) = first.split_once("(scene load + build ").expect(first);
+        assert!(head.contains(" Mrays/s "), "{first}");
+        let (sum, rest) = tail.split_once(" s), traced in ").expect(first);
+        let (_order, rest) = rest.split_once(" order; load ").expect(first);
+        let (load, rest) = rest.split_once(" s, build ").expect(first);
+        let (build, rest) = rest.split_once(" s (").expect(first);
+        assert_eq!(rest, format!("{expect} quality)"), "{first}");
+        let [sum, load, build]: [f64; 3] = [sum, load, build].map(|x| x.parse().expect(first));
+        assert!((sum - load - build).abs() <= 0.011, "{first}");
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        assert_eq!(json["build_quality"], expect, "{json}");
+        let j = |k: &str| json[k].as_f64().expect(k);
+        assert!((j("load_s") - load).abs() <= 0.006, "{json}");
+        assert!((j("build_s") - build).abs() <= 0.006, "{json}");
+        assert!(
+            text.lines().any(|l| l.starts_with("total: ordering ")),
+            "{text}"
+        );
+    }
 }

@@ -199,14 +199,11 @@ fn exrheader_lists_all_channels_and_compression() {
     let l = make_layers();
     let p = dir.join("layers.exr");
     write_exr(&p, W, H, &layer_list(&l)).unwrap();
-    let out = match Command::new("exrheader").arg(&p).output() {
-        Ok(o) => o,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            eprintln!("exrheader not installed (Debian package openexr); skipping");
-            return;
-        }
-        Err(e) => panic!("running exrheader: {e}"),
-    };
+    // The set-up (`make deps`) installs Debian's `openexr` tools: a missing one is a failure.
+    let out = Command::new("exrheader")
+        .arg(&p)
+        .output()
+        .unwrap_or_else(|e| panic!("running exrheader (Debian package openexr): {e}"));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),

@@ -107,23 +107,19 @@ fn write_minimal_exr(path: &Path, w: usize, h: usize, channels: &[(&str, bool, V
     std::fs::write(path, out).unwrap();
 }
 
-/// Runs an OpenEXR command-line tool (Debian package `openexr`, installed by `make deps`).
-fn tool(name: &str, args: &[&Path]) -> bool {
-    match Command::new(name).args(args).output() {
-        Ok(o) => {
-            assert!(
-                o.status.success(),
-                "{name} failed: {}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            true
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            eprintln!("{name} not installed (Debian package openexr); skipping that part");
-            false
-        }
-        Err(e) => panic!("running {name}: {e}"),
-    }
+/// Runs an OpenEXR command-line tool (Debian package `openexr`, installed by `make deps`, so
+/// a missing tool fails the test) and returns its standard output.
+fn tool(name: &str, args: &[&Path]) -> String {
+    let o = Command::new(name)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("running {name} (Debian package openexr, `make deps`): {e}"));
+    assert!(
+        o.status.success(),
+        "{name} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
 fn rgb_values(w: usize, h: usize) -> Vec<[f32; 3]> {
@@ -193,11 +189,8 @@ fn hand_written_half_file_reads_exactly() {
         ],
     );
     // OpenEXR's own tool accepts the file.
-    if tool("exrheader", &[&p]) {
-        let out = Command::new("exrheader").arg(&p).output().unwrap();
-        let text = String::from_utf8_lossy(&out.stdout);
-        assert!(text.contains("16-bit floating-point"), "{text}");
-    }
+    let text = tool("exrheader", &[&p]);
+    assert!(text.contains("16-bit floating-point"), "{text}");
     let img = read_exr_rgba(&p).unwrap();
     assert_eq!((img.width, img.height), (w as u32, h as u32));
     for (i, (got, want)) in img.data.iter().zip(&rgb).enumerate() {
@@ -232,13 +225,11 @@ fn tiled_and_mipmapped_files_from_exrmaketiled() {
     let tiled = dir.join("tiled.exr");
     let mip = dir.join("mip.exr");
     let t = |s: &str| PathBuf::from(s);
-    if !tool("exrmaketiled", &[&t("-t"), &t("16"), &t("8"), &src, &tiled]) {
-        return;
-    }
-    assert!(tool(
+    tool("exrmaketiled", &[&t("-t"), &t("16"), &t("8"), &src, &tiled]);
+    tool(
         "exrmaketiled",
-        &[&t("-m"), &t("-t"), &t("16"), &t("16"), &src, &mip]
-    ));
+        &[&t("-m"), &t("-t"), &t("16"), &t("16"), &src, &mip],
+    );
     for p in [&tiled, &mip] {
         let img = read_exr_rgba(p).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(
@@ -263,10 +254,10 @@ fn tiled_and_mipmapped_files_from_exrmaketiled() {
         &[("B", true, ch(2)), ("G", true, ch(1)), ("R", true, ch(0))],
     );
     let half_tiled = dir.join("half_tiled.exr");
-    assert!(tool(
+    tool(
         "exrmaketiled",
-        &[&t("-t"), &t("8"), &t("8"), &half, &half_tiled]
-    ));
+        &[&t("-t"), &t("8"), &t("8"), &half, &half_tiled],
+    );
     let img = read_exr_rgba(&half_tiled).unwrap();
     assert_eq!(img.data.len(), w * h);
     for (i, (got, want)) in img.data.iter().zip(&hv).enumerate() {

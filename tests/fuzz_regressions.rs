@@ -18,16 +18,21 @@ use clustray::scene::Aabb;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 
-/// The files kept for `target` (none yet is fine).
+/// The files kept for `target`: crashes the fuzzer found plus hand-made hostile inputs. The
+/// corpus is committed, so a missing or empty folder is a failure, not a silent pass.
 fn inputs(target: &str) -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/fuzz")
         .join(target);
-    let mut v: Vec<PathBuf> = match std::fs::read_dir(&dir) {
-        Ok(rd) => rd.map(|e| e.expect("dir entry").path()).collect(),
-        Err(_) => Vec::new(),
-    };
+    let rd = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("regression corpus {}: {e}", dir.display()));
+    let mut v: Vec<PathBuf> = rd.map(|e| e.expect("dir entry").path()).collect();
     v.sort();
+    assert!(
+        !v.is_empty(),
+        "regression corpus {} is empty",
+        dir.display()
+    );
     v
 }
 
@@ -48,13 +53,16 @@ fn scene_obj_inputs_load_or_fail_cleanly() {
 
 #[test]
 fn mtl_sidecar_inputs_parse_or_fail_cleanly() {
+    let mut replayed = 0;
     for f in inputs("mtl_sidecar") {
         let data = std::fs::read(&f).expect("read input");
         if let Ok(text) = std::str::from_utf8(&data) {
             eprintln!("replaying {}", f.display());
             sidecar::run(text);
+            replayed += 1;
         }
     }
+    assert!(replayed > 0, "no mtl_sidecar input is UTF-8");
 }
 
 /// The seeds the fuzz script starts from go through the same checks (so the harness itself is

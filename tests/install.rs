@@ -288,7 +288,8 @@ fn run_host(exe: &Path, args: &[&str], env: &[(&str, &Path)]) -> String {
 
 /// `run_host` under valgrind's memcheck, or None when valgrind is not installed (or
 /// `CLUSTRAY_SKIP_VALGRIND` is set). As in tests/capi_cpp.rs, definite leaks and memory
-/// errors fail; the suppressions are reports from Embree and TBB only.
+/// errors fail; the suppressions are reports from Embree and TBB only. `--fair-sched` keeps the
+/// host's canceller thread from starving behind the render's workers.
 fn run_host_under_valgrind(exe: &Path, args: &[&str], env: &[(&str, &Path)]) -> Option<String> {
     if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some() || !have("valgrind") {
         eprintln!("valgrind not run (not installed, or CLUSTRAY_SKIP_VALGRIND set)");
@@ -298,6 +299,7 @@ fn run_host_under_valgrind(exe: &Path, args: &[&str], env: &[(&str, &Path)]) -> 
     let mut cmd = Command::new("valgrind");
     cmd.args([
         "--error-exitcode=1",
+        "--fair-sched=yes",
         "--leak-check=full",
         "--errors-for-leak-kinds=definite",
         "--show-leak-kinds=definite",

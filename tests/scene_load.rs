@@ -1,7 +1,9 @@
 //! Hostile scene input: every case of the corpus in `tests/data/bad/` (and a few generated
 //! ones that must be binary or UTF-16) with its exact outcome, strict and lenient.
 
-use clustray::scene::{load_obj, LoadOptions, Scene, SceneError, SidecarError};
+use clustray::scene::{
+    load_obj, LoadOptions, Scene, SceneError, SidecarError, Warning, WarningKind,
+};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 
@@ -75,25 +77,32 @@ fn assert_empty(r: Result<Scene, SceneError>, path: &Path, needle: &str) {
 }
 
 /// The warnings other than the "no light" one (most corpus files have no emitter).
-fn warnings(s: &Scene) -> Vec<&str> {
+fn warnings(s: &Scene) -> Vec<&Warning> {
     s.warnings
         .iter()
-        .map(String::as_str)
-        .filter(|w| !w.contains(": no light:"))
+        .filter(|w| w.kind != WarningKind::NoLight)
         .collect()
 }
 
+/// Kind, file and line of each warning of `w`.
+fn kinds(w: &[&Warning]) -> Vec<(WarningKind, PathBuf, Option<usize>)> {
+    w.iter().map(|w| (w.kind, w.file.clone(), w.line)).collect()
+}
+
+/// Asserts that the scene has one warning (besides "no light"), of `kind`, about `file` at
+/// `line`, whose message contains `needle`.
 #[track_caller]
-fn assert_one_warning(s: &Scene, starts: &str, needle: &str) {
+fn assert_one_warning(
+    s: &Scene,
+    kind: WarningKind,
+    file: &Path,
+    line: Option<usize>,
+    needle: &str,
+) {
     let w = warnings(s);
-    assert_eq!(w.len(), 1, "{w:#?}");
+    assert_eq!(kinds(&w), [(kind, file.to_path_buf(), line)], "{w:#?}");
     assert!(
-        w[0].starts_with(starts),
-        "'{}' should start with '{starts}'",
-        w[0]
-    );
-    assert!(
-        w[0].contains(needle),
+        w[0].message.contains(needle),
         "'{}' should contain '{needle}'",
         w[0]
     );
@@ -143,11 +152,7 @@ fn truncated_last_line_is_reported() {
     assert_parse_error(strict("truncated.obj"), &p, 5, "may be truncated");
     let s = lenient("truncated.obj").unwrap();
     assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(
-        &s,
-        &format!("{}:5: bad vertex: 1 line", p.display()),
-        "truncated",
-    );
+    assert_one_warning(&s, WarningKind::BadVertex, &p, Some(5), "truncated");
 }
 
 #[test]
@@ -189,7 +194,7 @@ fn binary_garbage_is_an_error_at_its_first_line() {
     );
     let s = load_path(&q, true).unwrap();
     assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(&s, &format!("{}:4: binary data: 1 line", q.display()), "");
+    assert_one_warning(&s, WarningKind::BinaryData, &q, Some(4), "");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -249,11 +254,10 @@ fn latin1_bytes_in_comments_and_names_are_fine() {
     assert_eq!(s.mesh.triangle_count(), 1);
     assert_one_warning(
         &s,
-        &format!(
-            "{}:1: 2 lines are not valid UTF-8",
-            bad("latin1.obj").display()
-        ),
-        "Latin-1",
+        WarningKind::NotUtf8,
+        &bad("latin1.obj"),
+        Some(1),
+        "2 lines",
     );
 }
 
@@ -288,11 +292,7 @@ fn out_of_range_index_strict_error_lenient_drops_the_face() {
     );
     let s = lenient("index_out_of_range.obj").unwrap();
     assert_eq!(s.mesh.triangle_count(), 2);
-    assert_one_warning(
-        &s,
-        &format!("{}:6: index out of range: 1 line", p.display()),
-        "skipped",
-    );
+    assert_one_warning(&s, WarningKind::IndexOutOfRange, &p, Some(6), "");
 }
 
 #[test]
@@ -306,7 +306,7 @@ fn zero_index_strict_error_lenient_drops_the_face() {
     );
     let s = lenient("index_zero.obj").unwrap();
     assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(&s, &format!("{}:4: index 0: 1 line", p.display()), "");
+    assert_one_warning(&s, WarningKind::IndexZero, &p, Some(4), "");
 }
 
 #[test]
@@ -377,11 +377,10 @@ fn faces_with_fewer_than_three_vertices_are_ignored_with_a_warning() {
     assert_eq!(s.mesh.triangle_count(), 1);
     assert_one_warning(
         &s,
-        &format!(
-            "{}:4: face with fewer than 3 vertices ignored: 2 lines (lines 4, 5)",
-            bad("short_faces.obj").display()
-        ),
-        "",
+        WarningKind::ShortFace,
+        &bad("short_faces.obj"),
+        Some(4),
+        "(lines 4, 5)",
     );
 }
 
@@ -424,10 +423,9 @@ fn self_intersecting_polygon_is_fanned_with_a_warning() {
     assert_eq!(s.mesh.triangle_count(), 2);
     assert_one_warning(
         &s,
-        &format!(
-            "{}:6: polygon triangulated as a fan: 1 line",
-            bad("self_intersecting.obj").display()
-        ),
+        WarningKind::FanTriangulation,
+        &bad("self_intersecting.obj"),
+        Some(6),
         "self-intersecting polygon with 4 vertices",
     );
 }
@@ -480,13 +478,13 @@ fn nan_and_inf_coordinates() {
     assert_parse_error(strict("nan_vertex.obj"), &p, 4, "non-finite number 'nan'");
     let s = lenient("nan_vertex.obj").unwrap();
     assert_eq!(s.mesh.triangle_count(), 2);
-    let w = warnings(&s);
-    assert_eq!(w.len(), 2, "{w:#?}");
-    assert!(w[0].starts_with(&format!("{}:4: non-finite number: 1 line", p.display())));
-    assert!(w[1].starts_with(&format!(
-        "{}:7: face using a skipped vertex: 1 line",
-        p.display()
-    )));
+    assert_eq!(
+        kinds(&warnings(&s)),
+        [
+            (WarningKind::NonFiniteNumber, p.clone(), Some(4)),
+            (WarningKind::FaceUsesSkippedVertex, p.clone(), Some(7)),
+        ]
+    );
     assert!(s
         .mesh
         .positions
@@ -542,14 +540,17 @@ fn strict_error_lists_the_other_bad_lines_lenient_warns_per_kind() {
     );
     let s = lenient("several_problems.obj").unwrap();
     assert_eq!(s.mesh.triangle_count(), 2);
-    let w = warnings(&s);
-    let d = p.display();
-    assert_eq!(w.len(), 5, "{w:#?}");
-    assert!(w[0].starts_with(&format!("{d}:5: bad number: 1 line")));
-    assert!(w[1].starts_with(&format!("{d}:8: non-finite number: 1 line")));
-    assert!(w[2].starts_with(&format!("{d}:9: face using a skipped vertex: 1 line")));
-    assert!(w[3].starts_with(&format!("{d}:10: index 0: 1 line")));
-    assert!(w[4].starts_with(&format!("{d}:11: index out of range: 1 line")));
+    let at = |kind, line| (kind, p.clone(), Some(line));
+    assert_eq!(
+        kinds(&warnings(&s)),
+        [
+            at(WarningKind::BadNumber, 5),
+            at(WarningKind::NonFiniteNumber, 8),
+            at(WarningKind::FaceUsesSkippedVertex, 9),
+            at(WarningKind::IndexZero, 10),
+            at(WarningKind::IndexOutOfRange, 11),
+        ]
+    );
 }
 
 #[test]
@@ -558,11 +559,10 @@ fn degenerate_triangles_are_dropped_and_counted() {
     assert_eq!(s.mesh.triangle_count(), 1);
     assert_one_warning(
         &s,
-        &format!(
-            "{}:6: degenerate (zero-area) triangle dropped: 2 lines (lines 6, 8)",
-            bad("degenerate_triangles.obj").display()
-        ),
-        "",
+        WarningKind::DegenerateTriangle,
+        &bad("degenerate_triangles.obj"),
+        Some(6),
+        "(lines 6, 8)",
     );
 }
 
@@ -572,15 +572,15 @@ fn unsupported_obj_statements_warn_once_per_kind() {
     assert_eq!(s.mesh.triangle_count(), 1);
     let w = warnings(&s);
     let d = bad("unsupported_statements.obj");
-    assert_eq!(w.len(), 2, "{w:#?}");
-    assert!(w[0].starts_with(&format!(
-        "{}:4: unsupported statement 'curv' ignored: 2 lines (lines 4, 5)",
-        d.display()
-    )));
-    assert!(w[1].starts_with(&format!(
-        "{}:6: unsupported statement 'vp' ignored: 1 line",
-        d.display()
-    )));
+    assert_eq!(
+        kinds(&w),
+        [
+            (WarningKind::UnsupportedStatement, d.clone(), Some(4)),
+            (WarningKind::UnsupportedStatement, d.clone(), Some(6)),
+        ]
+    );
+    assert!(w[0].message.contains("'curv'") && w[0].message.contains("(lines 4, 5)"));
+    assert!(w[1].message.contains("'vp'"));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -591,16 +591,24 @@ fn missing_mtl_is_a_warning_and_faces_are_grey() {
     let s = strict("missing_mtl.obj").unwrap();
     assert_eq!(s.mesh.triangle_count(), 1);
     let w = warnings(&s);
-    assert_eq!(w.len(), 2, "{w:#?}");
-    assert!(w[0].starts_with(&format!(
-        "{}: cannot read material library",
-        bad("does_not_exist.mtl").display()
-    )));
-    assert!(w[0].contains(&format!("mtllib at {}:1", bad("missing_mtl.obj").display())));
-    assert!(w[1].starts_with(&format!(
-        "{}:5: usemtl 'red': no such material",
-        bad("missing_mtl.obj").display()
-    )));
+    assert_eq!(
+        kinds(&w),
+        [
+            (
+                WarningKind::MissingMaterialLibrary,
+                bad("does_not_exist.mtl"),
+                None
+            ),
+            (
+                WarningKind::UnknownMaterial,
+                bad("missing_mtl.obj"),
+                Some(5)
+            ),
+        ]
+    );
+    let mtllib_at = format!("mtllib at {}:1", bad("missing_mtl.obj").display());
+    assert!(w[0].message.contains(&mtllib_at), "{}", w[0]);
+    assert!(w[1].message.contains("'red'"), "{}", w[1]);
     let m = &s.materials[s.mesh.material_ids[0] as usize];
     assert_eq!(m.diffuse, Vec3::splat(0.5));
 }
@@ -615,11 +623,10 @@ fn unreadable_mtl_is_a_warning() {
     assert_eq!(s.mesh.triangle_count(), 1);
     assert_one_warning(
         &s,
-        &format!(
-            "{}: cannot read material library",
-            dir.join("dir.mtl").display()
-        ),
-        "default grey",
+        WarningKind::MissingMaterialLibrary,
+        &dir.join("dir.mtl"),
+        None,
+        "",
     );
     // A UTF-16 MTL is unusable as a whole: warning, default grey.
     let obj2 = dir.join("scene2.obj");
@@ -640,8 +647,10 @@ fn unreadable_mtl_is_a_warning() {
     let s = load_path(&obj2, false).unwrap();
     assert_one_warning(
         &s,
-        &format!("{}: UTF-16 encoded", dir.join("wide.mtl").display()),
-        "material library ignored",
+        WarningKind::MaterialLibraryNotText,
+        &dir.join("wide.mtl"),
+        None,
+        "UTF-16 encoded",
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -652,8 +661,10 @@ fn unknown_usemtl_is_a_warning_with_its_line() {
     assert_eq!(s.mesh.triangle_count(), 2);
     assert_one_warning(
         &s,
-        &format!("{}:8: usemtl 'blue'", bad("unknown_usemtl.obj").display()),
-        "default grey",
+        WarningKind::UnknownMaterial,
+        &bad("unknown_usemtl.obj"),
+        Some(8),
+        "'blue'",
     );
     let kd: Vec<Vec3> = s
         .mesh
@@ -670,16 +681,11 @@ fn mtl_typo_drops_only_that_line() {
     let s = strict("mtl_typo.obj").unwrap();
     let mtl = bad("mtl_typo.mtl");
     let w = warnings(&s);
-    assert_eq!(w.len(), 3, "{w:#?}");
-    assert!(w[0].starts_with(&format!(
-        "{}:3: 'Kd' needs 1 or 3 numbers, found 2",
-        mtl.display()
-    )));
-    assert!(w[1].starts_with(&format!("{}:7: bad number 'O.5'", mtl.display())));
-    assert!(w[2].starts_with(&format!(
-        "{}:10: 'Ni' needs 1 number, found 0",
-        mtl.display()
-    )));
+    let at = |line| (WarningKind::BadMtlStatement, mtl.clone(), Some(line));
+    assert_eq!(kinds(&w), [at(3), at(7), at(10)]);
+    for (w, what) in w.iter().zip(["'Kd'", "'O.5'", "'Ni'"]) {
+        assert!(w.message.contains(what), "{w}");
+    }
     let by_name = |n: &str| s.materials.iter().find(|m| m.name == n).unwrap();
     let a = by_name("a");
     assert_eq!(a.diffuse, Vec3::splat(0.5), "Kd fell back to the default");
@@ -692,7 +698,7 @@ fn mtl_typo_drops_only_that_line() {
         "Ke after the typo is kept"
     );
     // b emits: no "no light" warning
-    assert!(!s.warnings.iter().any(|w| w.contains("no light")));
+    assert!(!s.warnings.iter().any(|w| w.kind == WarningKind::NoLight));
 }
 
 #[test]
@@ -700,21 +706,51 @@ fn unsupported_mtl_statements_warn_once_per_kind() {
     let s = strict("mtl_unsupported.obj").unwrap();
     let mtl = bad("mtl_unsupported.mtl");
     let w = warnings(&s);
-    let d = mtl.display();
-    assert_eq!(w.len(), 5, "{w:#?}");
-    assert!(w[0].starts_with(&format!(
-        "{d}:4: unsupported statement 'map_Kd' ignored: 3 lines (lines 4, 5, 11)"
-    )));
-    assert!(w[1].starts_with(&format!(
-        "{d}:6: unsupported statement 'bump' ignored: 1 line"
-    )));
-    assert!(w[2].starts_with(&format!("{d}:7: unsupported statement 'Pr' ignored")));
-    assert!(w[3].starts_with(&format!("{d}:9: unsupported option 'd -halo' ignored")));
-    assert!(w[4].starts_with(&format!(
-        "{d}:12: unsupported statement 'Kd spectral' ignored"
-    )));
+    let at = |kind, line| (kind, mtl.clone(), Some(line));
+    assert_eq!(
+        kinds(&w),
+        [
+            at(WarningKind::UnsupportedStatement, 7),
+            at(WarningKind::UnsupportedOption, 9),
+            at(WarningKind::UnsupportedStatement, 12),
+            at(WarningKind::MissingTexture, 5),
+            at(WarningKind::MissingTexture, 6),
+            at(WarningKind::MissingTexture, 11),
+        ],
+        "{w:#?}"
+    );
+    for (w, what) in w.iter().zip(["'Pr'", "'d -halo'", "'Kd spectral'"]) {
+        assert!(w.message.contains(what), "{w}");
+    }
+    // Texture maps are read now: the files do not exist (the second map_Kd replaces the
+    // first, whose file is never looked at).
+    let missing = |w: &Warning, line: usize, file: &str, kw: &str, mat: &str, fallback: &str| {
+        assert_eq!(w.line, Some(line), "{w}");
+        let m = &w.message;
+        assert!(
+            m.contains(&format!("'{}' (No such file", bad(file).display())),
+            "{w}"
+        );
+        assert!(
+            m.contains(&format!(
+                "for {kw} of material '{mat}'; the material {fallback}"
+            )),
+            "{w}"
+        );
+    };
+    missing(w[3], 5, "b.png", "map_Kd", "a", "keeps its Kd");
+    missing(
+        w[4],
+        6,
+        "n.png",
+        "bump",
+        "a",
+        "keeps its unperturbed shading normals",
+    );
+    missing(w[5], 11, "c.png", "map_Kd", "b", "keeps its Kd");
     let a = s.materials.iter().find(|m| m.name == "a").unwrap();
     assert_eq!(a.diffuse, Vec3::splat(0.6));
+    assert!(a.textures.is_empty());
     assert_eq!(a.emission, Vec3::ONE);
     assert_eq!(
         a.kind,
@@ -742,17 +778,16 @@ fn zero_area_emitter_is_dropped_and_scene_has_no_light() {
     assert_eq!(s.mesh.triangle_count(), 1);
     assert!(s.emissive_triangles().is_empty());
     let d = bad("zero_area_emitter.obj");
-    let w = &s.warnings;
-    assert_eq!(w.len(), 3, "{w:#?}");
-    assert!(w[0].starts_with(&format!(
-        "{}:9: degenerate (zero-area) triangle dropped: 1 line",
-        d.display()
-    )));
-    assert!(w[1].starts_with(&format!(
-        "{}: 1 emissive triangle of zero area dropped",
-        d.display()
-    )));
-    assert!(w[2].starts_with(&format!("{}: no light:", d.display())));
+    let w: Vec<&Warning> = s.warnings.iter().collect();
+    assert_eq!(
+        kinds(&w),
+        [
+            (WarningKind::DegenerateTriangle, d.clone(), Some(9)),
+            (WarningKind::DegenerateEmitter, d.clone(), None),
+            (WarningKind::NoLight, d.clone(), None),
+        ]
+    );
+    assert!(w[1].message.starts_with("1 emissive triangle "), "{}", w[1]);
 }
 
 #[test]
@@ -762,21 +797,63 @@ fn negative_emission_is_clamped_with_a_warning() {
         s.materials[s.mesh.material_ids[0] as usize].emission,
         Vec3::ZERO
     );
-    let w = &s.warnings;
-    assert_eq!(w.len(), 2, "{w:#?}");
-    assert!(w[0].starts_with(&format!(
-        "{}:3: negative emission 'Ke -1 -2 -3' in material 'neg' clamped to 0",
-        bad("negative_emitter.mtl").display()
-    )));
-    assert!(w[1].contains("no light"));
+    let w: Vec<&Warning> = s.warnings.iter().collect();
+    assert_eq!(
+        kinds(&w),
+        [
+            (
+                WarningKind::NegativeEmission,
+                bad("negative_emitter.mtl"),
+                Some(3)
+            ),
+            (WarningKind::NoLight, bad("negative_emitter.obj"), None),
+        ]
+    );
+    assert!(w[0].message.contains("'Ke -1 -2 -3'") && w[0].message.contains("'neg'"));
 }
 
 #[test]
 fn no_light_is_a_warning_and_emissive_triangles_is_empty() {
     let s = strict("no_light.obj").unwrap();
     assert!(s.emissive_triangles().is_empty());
-    assert_eq!(s.warnings.len(), 1);
-    assert!(s.warnings[0].starts_with(&format!("{}: no light:", bad("no_light.obj").display())));
+    let w: Vec<&Warning> = s.warnings.iter().collect();
+    assert_eq!(
+        kinds(&w),
+        [(WarningKind::NoLight, bad("no_light.obj"), None)]
+    );
+}
+
+/// The printed text of warnings (what `clustray: warning: ...` lines show) is an interface:
+/// `FILE:LINE: MESSAGE`, or `FILE: MESSAGE`, exactly as it was when warnings were strings.
+#[test]
+fn warning_text_is_file_line_and_message() {
+    let s = strict("no_light.obj").unwrap();
+    assert_eq!(
+        s.warnings[0].to_string(),
+        format!(
+            "{}: no light: no emissive triangle (Ke > 0, non-zero area) and a black sky (no \
+             environment, envmap or sun); the image will be black",
+            bad("no_light.obj").display()
+        )
+    );
+    let s = strict("short_faces.obj").unwrap();
+    assert_eq!(
+        warnings(&s)[0].to_string(),
+        format!(
+            "{}:4: face with fewer than 3 vertices ignored: 2 lines (lines 4, 5); first: face \
+             has 2 vertices",
+            bad("short_faces.obj").display()
+        )
+    );
+    let s = strict("missing_mtl.obj").unwrap();
+    assert_eq!(
+        warnings(&s)[1].to_string(),
+        format!(
+            "{}:5: usemtl 'red': no such material in the material libraries; its faces are \
+             default grey",
+            bad("missing_mtl.obj").display()
+        )
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -969,12 +1046,265 @@ fn mtllib_pointing_at_a_device_is_a_warning_not_a_hang() {
     let scene = clustray::scene::load_obj(&obj, &clustray::scene::LoadOptions::default()).unwrap();
     assert_eq!(scene.mesh.triangle_count(), 1);
     assert!(
-        scene
-            .warnings
-            .iter()
-            .any(|w| w.contains("/dev/zero") && w.contains("not a regular file")),
+        scene.warnings.iter().any(|w| {
+            w.kind == WarningKind::MissingMaterialLibrary
+                && w.file == Path::new("/dev/zero")
+                && w.message.contains("not a regular file")
+        }),
         "{:?}",
         scene.warnings
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Texture coordinates and textures
+
+fn textured(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/textured")
+        .join(name)
+}
+
+#[test]
+fn textured_scene_loads_uvs_and_every_map() {
+    use clustray::scene::texture::{Channel, ColorSpace};
+    use glam::{Vec2, Vec4};
+    let s = load_obj(&textured("textured.obj"), &LoadOptions::default()).unwrap();
+    assert!(s.warnings.is_empty(), "{:#?}", s.warnings);
+    assert_eq!(s.mesh.triangle_count(), 4);
+    // The quad's corners carry their uvs; the light has none (its vertices get 0, 0).
+    let uvs = s.mesh.uvs.as_ref().expect("uvs");
+    assert_eq!(uvs.len(), s.mesh.positions.len());
+    for t in 0..s.mesh.triangle_count() {
+        let m = &s.materials[s.mesh.material_ids[t] as usize];
+        let [a, b, c] = s.mesh.triangle(t);
+        let uv = s.mesh.uv(t, 0.25, 0.5).unwrap();
+        if m.name == "checker" {
+            // On this quad uv = (x, y).
+            let p = a * 0.25 + b * 0.25 + c * 0.5;
+            assert!((uv - Vec2::new(p.x, p.y)).length() < 1e-6, "{uv} at {p}");
+            assert!(s
+                .mesh
+                .shading_normal(t, 0.2, 0.2)
+                .unwrap()
+                .abs_diff_eq(Vec3::Z, 1e-6));
+        } else {
+            assert_eq!(uv, Vec2::ZERO);
+        }
+    }
+    let m = s.materials.iter().find(|m| m.name == "checker").unwrap();
+    assert_eq!(
+        m.diffuse,
+        Vec3::splat(0.8),
+        "Kd kept for when the texture is missing"
+    );
+    let kd = m.textures.diffuse.as_ref().expect("map_Kd");
+    let ks = m.textures.specular.as_ref().expect("map_Ks");
+    assert!(
+        std::sync::Arc::ptr_eq(&kd.texture, &ks.texture),
+        "one decode per file"
+    );
+    assert_eq!(kd.color_space, ColorSpace::Srgb);
+    assert_eq!(kd.options.scale, Vec2::splat(2.0));
+    let tex = &kd.texture;
+    assert_eq!((tex.width(), tex.height()), (4, 4));
+    // Known texels: top-left red, bottom-right blue, (1, 0) white.
+    assert_eq!(
+        tex.texel(0, 0, ColorSpace::Srgb),
+        Vec4::new(1.0, 0.0, 0.0, 1.0)
+    );
+    assert_eq!(
+        tex.texel(3, 3, ColorSpace::Srgb),
+        Vec4::new(0.0, 0.0, 1.0, 1.0)
+    );
+    assert_eq!(tex.texel(1, 0, ColorSpace::Srgb), Vec4::ONE);
+    // v = 0 is the bottom of the image: the bottom-right texel's centre is at (7/8, 1/8) in
+    // texture coordinates, (7/16, 1/16) on the mesh with -s 2 2.
+    assert_eq!(
+        kd.sample(Vec2::new(7.0 / 16.0, 1.0 / 16.0)),
+        Vec4::new(0.0, 0.0, 1.0, 1.0)
+    );
+    assert_eq!(
+        kd.sample(Vec2::new(1.0 / 16.0, 7.0 / 16.0)),
+        Vec4::new(1.0, 0.0, 0.0, 1.0)
+    );
+    // map_d: the image has alpha (top row opaque, bottom transparent): halfway is 0.5.
+    let d = m.textures.alpha.as_ref().expect("map_d");
+    assert_eq!(d.channel, Channel::Alpha);
+    assert_eq!(d.scalar(Vec2::new(0.25, 0.75)), 1.0);
+    assert_eq!(d.scalar(Vec2::new(0.25, 0.25)), 0.0);
+    assert_eq!(d.scalar(Vec2::new(0.25, 0.5)), 0.5);
+    // bump -bm 0.5 over a ramp rising 25/255 per texel (8 texels): gradient 0.5 * 25 * 8 / 255.
+    let b = m.textures.bump.as_ref().expect("bump");
+    assert_eq!(b.options.bump_multiplier, 0.5);
+    let g = b.bump(Vec2::new(0.5, 0.5)).gradient;
+    assert!(
+        (g.x - 0.5 * 25.0 * 8.0 / 255.0).abs() < 1e-4 && g.y.abs() < 1e-6,
+        "{g}"
+    );
+    let n = m
+        .textures
+        .normal
+        .as_ref()
+        .expect("norm")
+        .normal(Vec2::splat(0.3));
+    assert!(n.abs_diff_eq(Vec3::Z, 0.01), "{n}");
+    let light = s.materials.iter().find(|m| m.name == "light").unwrap();
+    assert!(light.textures.is_empty());
+    assert!(!s.emissive_triangles().is_empty());
+}
+
+fn write_scene(dir: &Path, obj: &str, mtl: &str) -> PathBuf {
+    std::fs::write(dir.join("s.mtl"), mtl).unwrap();
+    let p = dir.join("s.obj");
+    std::fs::write(&p, format!("mtllib s.mtl\n{obj}")).unwrap();
+    p
+}
+
+const QUAD: &str = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n";
+
+#[test]
+fn a_missing_texture_is_one_warning_naming_material_and_file() {
+    let dir = tmpdir("missing-texture");
+    let obj = format!("{QUAD}usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n");
+    let p = write_scene(
+        &dir,
+        &obj,
+        "newmtl a\nKd 0.3 0.2 0.1\nmap_Kd no such.png\nnewmtl b\nmap_Kd no such.png\n",
+    );
+    let s = load_path(&p, false).unwrap();
+    let missing = dir.join("no such.png");
+    assert_one_warning(
+        &s,
+        WarningKind::MissingTexture,
+        &dir.join("s.mtl"),
+        Some(3),
+        &format!("'{}'", missing.display()),
+    );
+    assert!(warnings(&s)[0].message.contains(
+        "for map_Kd of material 'a' (and 1 more use of it, whose materials fall back the same way)"
+    ));
+    let a = s.materials.iter().find(|m| m.name == "a").unwrap();
+    assert_eq!(a.diffuse, Vec3::new(0.3, 0.2, 0.1));
+    assert!(a.textures.is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn jpeg_tga_hdr_and_exr_textures_decode() {
+    use clustray::scene::texture::ColorSpace;
+    let dir = tmpdir("formats");
+    let rgb = |w: u32, h: u32, f: &dyn Fn(u32, u32) -> [u8; 3]| {
+        image::RgbImage::from_fn(w, h, |x, y| image::Rgb(f(x, y)))
+    };
+    // JPEG is lossy: a flat colour survives to within a few levels.
+    rgb(8, 8, &|_, _| [200, 100, 50])
+        .save(dir.join("flat.jpg"))
+        .unwrap();
+    // TGA is exact.
+    rgb(2, 1, &|x, _| {
+        if x == 0 {
+            [10, 20, 30]
+        } else {
+            [40, 50, 60]
+        }
+    })
+    .save(dir.join("two.tga"))
+    .unwrap();
+    image::Rgb32FImage::from_pixel(1, 1, image::Rgb([2.5, 0.5, 0.125]))
+        .save(dir.join("sky.hdr"))
+        .unwrap();
+    // OpenEXR through the crate's bindings: RGB + A, linear floats, exact.
+    let (exr_rgb, exr_a) = ([[4.0f32, 0.25, 0.5], [0.0, 1.0, 8.0]], [0.0f32, 1.0]);
+    clustray::image_io::write_exr(
+        &dir.join("cut.exr"),
+        2,
+        1,
+        &[
+            clustray::image_io::ExrLayer::rgb("", &exr_rgb),
+            clustray::image_io::ExrLayer {
+                name: "",
+                channels: clustray::image_io::ExrChannels::Single("A", &exr_a),
+            },
+        ],
+    )
+    .unwrap();
+    // A truncated one is refused with the library's reason.
+    std::fs::write(dir.join("broken.exr"), [0x76, 0x2F, 0x31, 0x01, 0, 0]).unwrap();
+    let obj = format!("{QUAD}usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n");
+    let p = write_scene(
+        &dir,
+        &obj,
+        "newmtl a\nmap_Kd flat.jpg\nmap_Ks two.tga\nnewmtl b\nmap_Kd sky.hdr\nmap_d cut.exr\nmap_Ks broken.exr\n",
+    );
+    let s = load_path(&p, false).unwrap();
+    assert_one_warning(
+        &s,
+        WarningKind::MissingTexture,
+        &dir.join("s.mtl"),
+        Some(7),
+        "(OpenEXR: ",
+    );
+    let by = |n: &str| s.materials.iter().find(|m| m.name == n).unwrap();
+    let jpg = by("a").textures.diffuse.as_ref().unwrap();
+    let c = jpg.texture.texel(3, 3, ColorSpace::Linear) * 255.0;
+    assert!((c.x - 200.0).abs() < 4.0 && (c.y - 100.0).abs() < 4.0 && (c.z - 50.0).abs() < 4.0);
+    let tga = &by("a").textures.specular.as_ref().unwrap().texture;
+    assert_eq!(
+        tga.texel(1, 0, ColorSpace::Linear).truncate() * 255.0,
+        Vec3::new(40.0, 50.0, 60.0)
+    );
+    let hdr = by("b").textures.diffuse.as_ref().unwrap();
+    assert!(hdr.texture.is_float());
+    assert_eq!(hdr.color_space, ColorSpace::Linear, "HDR is linear already");
+    let v = hdr.sample(glam::Vec2::splat(0.5));
+    assert!(
+        (v.x - 2.5).abs() < 0.02 && (v.z - 0.125).abs() < 0.002,
+        "{v}"
+    );
+    let exr = &by("b").textures.alpha.as_ref().unwrap().texture;
+    assert!(exr.is_float() && exr.has_alpha());
+    assert_eq!(
+        [0, 1].map(|x| exr.texel(x, 0, ColorSpace::Linear)),
+        [
+            glam::Vec4::new(4.0, 0.25, 0.5, 0.0),
+            glam::Vec4::new(0.0, 1.0, 8.0, 1.0)
+        ]
+    );
+    assert!(
+        by("b").textures.specular.is_none(),
+        "the broken map is not used"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn uv_and_normal_indices_make_distinct_vertices() {
+    let dir = tmpdir("uv-vertices");
+    // A shared edge whose vertices have different uvs on the two faces (a seam), one-value
+    // and three-value vt, relative indices, and a face without uvs.
+    let obj = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0.5\nvt 0.25 0.75 0\nvt 1 1\nvn 0 0 1\n\
+               f 1/1/1 2/2/1 3/3/1\nf -4/-1/-1 -2/-2/-1 -1/-3/-1\nf 1 3 4\n";
+    std::fs::write(dir.join("s.obj"), obj).unwrap();
+    let s = load_path(&dir.join("s.obj"), false).unwrap();
+    let m = &s.mesh;
+    assert_eq!(m.triangle_count(), 3);
+    let uvs = m.uvs.as_ref().unwrap();
+    let corner_uv = |t: usize, k: usize| uvs[m.indices[t][k] as usize];
+    assert_eq!(corner_uv(0, 0), [0.5, 0.0], "one-value vt: v = 0");
+    assert_eq!(corner_uv(0, 1), [0.25, 0.75]);
+    assert_eq!(corner_uv(1, 0), [1.0, 1.0], "-1 is the last vt");
+    assert_eq!(corner_uv(1, 2), [0.5, 0.0]);
+    assert_eq!(corner_uv(2, 1), [0.0, 0.0], "no vt: (0, 0)");
+    // (uv, normal) combinations: vertex 1 has three, vertex 2 one, vertex 3 three, vertex 4 two.
+    assert_eq!(m.positions.len(), 3 + 1 + 3 + 2);
+    let normals = m.normals.as_ref().unwrap();
+    assert_eq!(
+        normals[m.indices[2][0] as usize], [0.0; 3],
+        "no vn: zero normal"
+    );
+    assert_eq!(normals[m.indices[0][0] as usize], [0.0, 0.0, 1.0]);
+    assert!(warnings(&s).is_empty(), "{:?}", s.warnings);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,6 +1,6 @@
 //! Fuzz target `ray_order`: arbitrary ray streams (origins and directions from raw `f32` bits:
 //! NaN, infinities, denormals, zero vectors), arbitrary cluster parameters (validated first;
-//! invalid ones skipped) and scene bounds through `clustray::cluster::Ordering::compute` for
+//! invalid ones skipped) and scene bounds through `clustray::cluster::StreamOrder` for
 //! every `Order`, and arbitrary pairs through `radix_sort_pairs`.
 //!
 //! Properties (`clustray_fuzz::order`): the permutation is a permutation of `0..n`; the

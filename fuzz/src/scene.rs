@@ -57,6 +57,20 @@ pub fn escapes_dir(obj: &[u8]) -> bool {
             || obj.last() == Some(&b'/'))
 }
 
+/// True when the MTL names a texture that could lie outside the temporary directory (an
+/// absolute, `../` or `~` path): like [`escapes_dir`] for `mtllib`, such inputs are skipped so
+/// the harness never reads the machine's files or devices.
+pub fn texture_escapes_dir(mtl: &[u8]) -> bool {
+    let names_texture = [&b"map_"[..], b"bump", b"norm"]
+        .iter()
+        .any(|k| mtl.windows(k.len()).any(|w| w == *k));
+    names_texture
+        && (mtl.contains(&b'/')
+            || mtl.contains(&b'\\')
+            || mtl.contains(&b'~')
+            || mtl.windows(2).any(|w| w == b".."))
+}
+
 /// Panics unless `scene` is internally consistent.
 pub fn check_scene(scene: &Scene) {
     let mesh = &scene.mesh;
@@ -87,6 +101,13 @@ pub fn check_scene(scene: &Scene) {
     if let Some(n) = &mesh.normals {
         assert_eq!(n.len(), nv, "normals and positions differ in length");
     }
+    if let Some(uv) = &mesh.uvs {
+        assert_eq!(uv.len(), nv, "uvs and positions differ in length");
+        assert!(
+            uv.iter().all(|t| t.iter().all(|x| x.is_finite())),
+            "non-finite uv"
+        );
+    }
     for m in &scene.materials {
         assert!(
             m.emission.is_finite() && m.emission.min_element() >= 0.0,
@@ -106,7 +127,7 @@ pub fn run(data: &[u8], dir: &Path) {
         return;
     }
     let (obj, mtl, toml) = split(data);
-    if escapes_dir(obj) {
+    if escapes_dir(obj) || texture_escapes_dir(mtl) {
         return;
     }
     let _ = std::fs::remove_dir_all(dir);

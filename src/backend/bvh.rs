@@ -1,7 +1,8 @@
 //! The pure-Rust BVH backend ([`crate::bvh`]): single-ray or cluster traversal.
 
 use super::{Backend, StreamKind, TraversalStats};
-use crate::bvh::{Bvh, ClusterParams, Counters};
+use crate::bvh::entry::EntryCut;
+use crate::bvh::{Bvh, Counters, WalkParams};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -43,7 +44,7 @@ pub const MAX_CLUSTER: usize = 4096;
 pub struct BvhBackend {
     bvh: Bvh,
     mode: BvhMode,
-    params: ClusterParams,
+    params: WalkParams,
     counting: bool,
     rays: AtomicU64,
     nodes_visited: AtomicU64,
@@ -57,12 +58,30 @@ impl BvhBackend {
         Self::from_bvh(Bvh::build(mesh), mode)
     }
 
+    /// [`BvhBackend::new`] with a build quality.
+    pub fn with_quality(mesh: &Mesh, mode: BvhMode, quality: super::BuildQuality) -> Self {
+        Self::from_bvh(Bvh::build_with(mesh, quality.bvh()), mode)
+    }
+
+    /// [`BvhBackend::with_quality`] with a test every candidate hit must pass (alpha
+    /// cut-outs, tested in the leaves).
+    pub fn with_filter(
+        mesh: &Mesh,
+        mode: BvhMode,
+        quality: super::BuildQuality,
+        filter: Option<std::sync::Arc<dyn crate::ray::HitFilter>>,
+    ) -> Self {
+        let mut bvh = Bvh::build_with(mesh, quality.bvh());
+        bvh.set_hit_filter(filter);
+        Self::from_bvh(bvh, mode)
+    }
+
     /// A backend over an already built BVH.
     pub fn from_bvh(bvh: Bvh, mode: BvhMode) -> Self {
         BvhBackend {
             bvh,
             mode,
-            params: ClusterParams::default(),
+            params: WalkParams::default(),
             counting: false,
             rays: AtomicU64::new(0),
             nodes_visited: AtomicU64::new(0),
@@ -80,7 +99,7 @@ impl BvhBackend {
     }
 
     /// Sets the cluster traversal's tuning.
-    pub fn with_cluster_params(mut self, params: ClusterParams) -> Self {
+    pub fn with_walk_params(mut self, params: WalkParams) -> Self {
         self.params = params;
         self
     }
@@ -93,6 +112,29 @@ impl BvhBackend {
     /// The BVH (for its build statistics).
     pub fn bvh(&self) -> &Bvh {
         &self.bvh
+    }
+
+    /// Closest hits of `rays`, each traced single-ray from the entry points `cut` of their
+    /// ray class ([`Bvh::entry_cut`]; the same results as from the root).
+    pub fn intersect_from_cut(&self, cut: &EntryCut, rays: &mut [RayHit]) {
+        let mut c = Counters::default();
+        if self.counting {
+            self.bvh.intersect_from_cut::<true>(cut, rays, &mut c);
+            self.add(&c);
+        } else {
+            self.bvh.intersect_from_cut::<false>(cut, rays, &mut c);
+        }
+    }
+
+    /// Occlusion of `rays` from the entry points `cut` of their ray class.
+    pub fn occluded_from_cut(&self, cut: &EntryCut, rays: &mut [Ray]) {
+        let mut c = Counters::default();
+        if self.counting {
+            self.bvh.occluded_from_cut::<true>(cut, rays, &mut c);
+            self.add(&c);
+        } else {
+            self.bvh.occluded_from_cut::<false>(cut, rays, &mut c);
+        }
     }
 
     fn add(&self, c: &Counters) {

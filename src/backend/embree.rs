@@ -4,8 +4,9 @@ use super::{Backend, StreamKind};
 use crate::embree::{
     BuildQuality, Device, EmbreeError, Scene, SceneBuilder, SceneFlags, StreamFlag,
 };
-use crate::ray::{Ray, RayHit};
+use crate::ray::{HitFilter, Ray, RayHit};
 use crate::scene::Mesh;
+use std::sync::Arc;
 
 /// How the Embree backend submits a stream (`--embree-mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -78,6 +79,26 @@ impl EmbreeBackend {
     ) -> Result<Self, EmbreeError> {
         let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
         b.attach_triangles(&mesh.positions, &mesh.indices)?;
+        Ok(EmbreeBackend {
+            scene: b.commit()?,
+            mode,
+        })
+    }
+
+    /// [`EmbreeBackend::with_quality`] with a test every candidate hit must pass (alpha
+    /// cut-outs: an Embree intersection and occlusion filter function).
+    pub fn with_filter(
+        device: &Device,
+        mesh: &Mesh,
+        mode: EmbreeMode,
+        quality: BuildQuality,
+        filter: Option<Arc<dyn HitFilter>>,
+    ) -> Result<Self, EmbreeError> {
+        let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
+        let id = b.attach_triangles(&mesh.positions, &mesh.indices)?;
+        if let Some(f) = filter {
+            b.set_hit_filter(id, f)?;
+        }
         Ok(EmbreeBackend {
             scene: b.commit()?,
             mode,

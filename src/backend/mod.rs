@@ -10,6 +10,78 @@ pub mod embree;
 
 use crate::ray::{Ray, RayHit};
 
+/// How much work building the acceleration structure may take (`--build-quality`): a
+/// faster build traces a little slower. [`BuildQuality::for_triangles`] is the default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BuildQuality {
+    /// Fastest build: Embree's low quality (Morton) build; BVH with 8 bins and SAH only near
+    /// the root.
+    Low,
+    /// Embree's medium quality (binned SAH, no spatial splits); BVH with 16 bins.
+    Medium,
+    /// Embree's high quality (spatial splits); BVH with 32 bins, SAH at every depth.
+    High,
+}
+
+impl BuildQuality {
+    /// Scenes with more triangles than this get [`BuildQuality::Medium`] by default,
+    /// smaller ones [`BuildQuality::High`] (BENCHMARKS.md, "Scene loading").
+    pub const HIGH_UP_TO: usize = 1_000_000;
+
+    /// Parses a `--build-quality` value.
+    pub fn parse(s: &str) -> Option<BuildQuality> {
+        Some(match s {
+            "low" => BuildQuality::Low,
+            "medium" => BuildQuality::Medium,
+            "high" => BuildQuality::High,
+            _ => return None,
+        })
+    }
+
+    /// The command-line spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BuildQuality::Low => "low",
+            BuildQuality::Medium => "medium",
+            BuildQuality::High => "high",
+        }
+    }
+
+    /// The default for a scene of `triangles` triangles.
+    pub fn for_triangles(triangles: usize) -> BuildQuality {
+        if triangles > Self::HIGH_UP_TO {
+            BuildQuality::Medium
+        } else {
+            BuildQuality::High
+        }
+    }
+
+    /// Embree's setting.
+    pub fn embree(self) -> crate::embree::BuildQuality {
+        match self {
+            BuildQuality::Low => crate::embree::BuildQuality::Low,
+            BuildQuality::Medium => crate::embree::BuildQuality::Medium,
+            BuildQuality::High => crate::embree::BuildQuality::High,
+        }
+    }
+
+    /// The BVH builder's parameters.
+    pub fn bvh(self) -> crate::bvh::BuildParams {
+        use crate::bvh::BuildParams;
+        match self {
+            BuildQuality::Low => BuildParams {
+                bins: 8,
+                sah_depth: 12,
+            },
+            BuildQuality::Medium => BuildParams {
+                bins: 16,
+                ..BuildParams::HIGH
+            },
+            BuildQuality::High => BuildParams::HIGH,
+        }
+    }
+}
+
 /// What the caller knows about the coherence of a stream handed to a backend.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StreamKind {

@@ -53,6 +53,10 @@ pub enum Engine {
         /// Cluster traversal.
         cluster: bool,
     },
+    /// The BVH's single-ray traversal started at each ray class's cached entry nodes instead
+    /// of the root (mode `entry`; with the `ray-classes` ordering only, whose classes it needs:
+    /// [`crate::bvh::entry`], after Hendrich et al. 2019).
+    BvhEntry,
 }
 
 impl Engine {
@@ -75,7 +79,7 @@ impl Engine {
     pub fn backend(self) -> BackendKind {
         match self {
             Engine::Embree(_) => BackendKind::Embree,
-            Engine::Bvh { .. } => BackendKind::Bvh,
+            Engine::Bvh { .. } | Engine::BvhEntry => BackendKind::Bvh,
         }
     }
 
@@ -86,6 +90,7 @@ impl Engine {
             Engine::Embree(m) => m.as_str(),
             Engine::Bvh { cluster: false } => "single",
             Engine::Bvh { cluster: true } => "cluster",
+            Engine::BvhEntry => "entry",
         }
     }
 
@@ -149,28 +154,41 @@ pub struct Engines {
     pub bvh_build_s: Option<f64>,
     /// Bytes per triangle of the BVH (nodes + triangle records), when built.
     pub bvh_bytes_per_triangle: Option<f64>,
+    /// The instruction set the BVH's traversals run on, when built.
+    pub bvh_isa: Option<crate::bvh::Isa>,
 }
 
 impl Engines {
-    /// Builds Embree (always: the workload is generated with it) and, when asked, the BVH.
+    /// Builds Embree (always: the workload is generated with it) and, when asked, the BVH,
+    /// both at high quality.
     pub fn build(
         device: &crate::embree::Device,
         mesh: &Mesh,
         with_bvh: bool,
-    ) -> Result<Engines, String> {
+    ) -> crate::Result<Engines> {
+        Engines::build_with_quality(device, mesh, with_bvh, crate::backend::BuildQuality::High)
+    }
+
+    /// [`Engines::build`] at the given build quality.
+    pub fn build_with_quality(
+        device: &crate::embree::Device,
+        mesh: &Mesh,
+        with_bvh: bool,
+        quality: crate::backend::BuildQuality,
+    ) -> crate::Result<Engines> {
         let t = Instant::now();
-        let embree =
-            EmbreeBackend::new(device, mesh, EmbreeMode::Auto).map_err(|e| e.to_string())?;
+        let embree = EmbreeBackend::with_quality(device, mesh, EmbreeMode::Auto, quality.embree())?;
         let embree_build_s = t.elapsed().as_secs_f64();
         let (bvh, bvh_build_s, bpt) = if with_bvh {
             let t = Instant::now();
-            let built = Bvh::build(mesh);
+            let built = Bvh::build_with(mesh, quality.bvh());
             let s = t.elapsed().as_secs_f64();
             let bpt = built.stats().bytes_per_triangle;
+            let isa = built.isa();
             let counting =
                 BvhBackend::from_bvh(built.clone(), BvhMode::Cluster).with_counters(true);
             let timed = BvhBackend::from_bvh(built, BvhMode::Cluster);
-            (Some((timed, counting)), Some(s), Some(bpt))
+            (Some((timed, counting)), Some(s), Some((bpt, isa)))
         } else {
             (None, None, None)
         };
@@ -179,7 +197,8 @@ impl Engines {
             bvh,
             embree_build_s,
             bvh_build_s,
-            bvh_bytes_per_triangle: bpt,
+            bvh_bytes_per_triangle: bpt.map(|b| b.0),
+            bvh_isa: bpt.map(|b| b.1),
         })
     }
 
@@ -192,16 +211,22 @@ impl Engines {
     pub fn has(&self, e: Engine) -> bool {
         match e {
             Engine::Embree(_) => true,
-            Engine::Bvh { .. } => self.bvh.is_some(),
+            Engine::Bvh { .. } | Engine::BvhEntry => self.bvh.is_some(),
         }
     }
 
-    /// Traces one cluster of closest-hit records with engine `e` (no-op if not built).
+    /// The timed BVH backend, when built.
+    pub fn bvh(&self) -> Option<&BvhBackend> {
+        self.bvh.as_ref().map(|(b, _)| b)
+    }
+
+    /// Traces one cluster of closest-hit records with engine `e` (no-op if not built; the
+    /// `entry` engine without its classes' cuts starts at the root).
     #[inline]
     pub fn intersect(&self, e: Engine, rays: &mut [RayHit]) {
         match e {
             Engine::Embree(m) => EmbreeView::new(self.embree.scene(), m).intersect(rays, e.kind()),
-            Engine::Bvh { .. } => {
+            Engine::Bvh { .. } | Engine::BvhEntry => {
                 if let Some((b, _)) = &self.bvh {
                     b.intersect(rays, e.kind());
                 }
@@ -214,7 +239,7 @@ impl Engines {
     pub fn occluded(&self, e: Engine, rays: &mut [Ray]) {
         match e {
             Engine::Embree(m) => EmbreeView::new(self.embree.scene(), m).occluded(rays, e.kind()),
-            Engine::Bvh { .. } => {
+            Engine::Bvh { .. } | Engine::BvhEntry => {
                 if let Some((b, _)) = &self.bvh {
                     b.occluded(rays, e.kind());
                 }
@@ -225,7 +250,7 @@ impl Engines {
     /// The counting twin of engine `e`, if it counts (BVH only); its counters are reset.
     pub fn counting(&self, e: Engine) -> Option<CountingEngine<'_>> {
         match (e, &self.bvh) {
-            (Engine::Bvh { .. }, Some((_, c))) => {
+            (Engine::Bvh { .. } | Engine::BvhEntry, Some((_, c))) => {
                 c.reset_stats();
                 Some(CountingEngine {
                     backend: c,
@@ -252,6 +277,11 @@ impl CountingEngine<'_> {
     /// Traces shadow rays, counting.
     pub fn occluded(&self, rays: &mut [Ray]) {
         self.backend.occluded(rays, self.kind);
+    }
+
+    /// The counting backend itself (for the `entry` engine's traversal from cuts).
+    pub fn backend(&self) -> &BvhBackend {
+        self.backend
     }
 
     /// Counters since the engine was taken.

@@ -7,20 +7,24 @@
 //! incoherent and coherent streams; BVH single-ray and cluster traversal), repetitions
 //! interleaved (A B C A B C ...), and reports medians with min/max in a [`BenchReport`]
 //! (terminal table or JSON). Sweeps over epsilon and the origin-cell size, thread scaling and
-//! PNG charts ([`plot`]) sit on top. Timed runs never count: the BVH's counters come from a
+//! PNG charts (drawn by the command line) sit on top. Timed runs never count: the BVH's counters come from a
 //! separate, untimed run over the same ordered rays.
 
+pub mod counters;
 pub mod engines;
-pub mod plot;
+pub mod orderings;
 pub mod render;
 pub mod report;
 pub mod run;
 pub mod workload;
 
 pub use engines::{BackendKind, Engine, Engines};
-pub use report::{BenchReport, ClusterShape, ComboResult, StreamInfo, SweepPoint, SweepResult};
+pub use orderings::BenchOrder;
+pub use report::{
+    BenchReport, ClusterShape, ComboResult, RankResults, StreamInfo, SweepPoint, SweepResult,
+};
 pub use run::{
-    all_combos, order_stream, order_stream_into, run, trace_all, trace_timed, BenchConfig, Combo,
-    OrderedStream, SweepParam, TraceTimes,
+    all_combos, combos_for, order_stream, order_stream_into, order_stream_with, run, trace_all,
+    trace_timed, BenchConfig, Combo, OrderedStream, SweepParam, TraceTimes,
 };
 pub use workload::{RayKind, Stream, Workload, WorkloadParams};

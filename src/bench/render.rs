@@ -146,7 +146,7 @@ pub fn bench_renders(
     orders: &[Order],
     reps: usize,
     progress: &mut dyn FnMut(&str),
-) -> Result<RenderBenchReport, String> {
+) -> crate::Result<RenderBenchReport> {
     let mut runs: Vec<Vec<RenderStats>> = vec![Vec::new(); orders.len()];
     let mut first: Option<Film> = None;
     let mut identical = true;
@@ -156,8 +156,7 @@ pub fn bench_renders(
                 order,
                 ..settings.clone()
             };
-            let (film, stats) =
-                render(scene, backend, &s, &mut Control::default()).map_err(|e| e.to_string())?;
+            let (film, stats) = render(scene, backend, &s, &mut Control::default())?;
             match &first {
                 None => first = Some(film),
                 Some(f) => identical &= same_image(f, &film),

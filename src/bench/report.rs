@@ -2,8 +2,8 @@
 //! and the terminal table.
 
 use super::engines::Engine;
+use super::orderings::BenchOrder;
 use crate::backend::TraversalStats;
-use crate::cluster::Order;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -53,6 +53,24 @@ pub struct ComboResult {
     pub node_fetches_per_ray: Option<f64>,
     /// Ray/triangle tests per ray.
     pub tris_per_ray: Option<f64>,
+    /// Instructions per ray while tracing (hardware counters; absent where unavailable).
+    #[serde(default)]
+    pub instructions_per_ray: Option<f64>,
+    /// Cache references per ray (the kernel's generic event: last-level accesses on x86).
+    #[serde(default)]
+    pub cache_references_per_ray: Option<f64>,
+    /// Cache misses per ray (generic event: last-level misses on x86).
+    #[serde(default)]
+    pub cache_misses_per_ray: Option<f64>,
+    /// Last-level cache read misses per ray.
+    #[serde(default)]
+    pub llc_read_misses_per_ray: Option<f64>,
+    /// Ray classes over all streams (BVH `entry` mode only).
+    #[serde(default)]
+    pub classes: Option<usize>,
+    /// Mean entry subtrees cached per class (BVH `entry` mode only).
+    #[serde(default)]
+    pub entries_per_class: Option<f64>,
 }
 
 impl ComboResult {
@@ -60,7 +78,7 @@ impl ComboResult {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         engine: Engine,
-        order: Order,
+        order: BenchOrder,
         threads: usize,
         rays: f64,
         trace_s: f64,
@@ -93,7 +111,23 @@ impl ComboResult {
             nodes_per_ray: stats.as_ref().map(|s| per_ray(s.nodes_visited, s)),
             node_fetches_per_ray: stats.as_ref().map(|s| per_ray(s.node_fetches, s)),
             tris_per_ray: stats.as_ref().map(|s| per_ray(s.triangles_tested, s)),
+            instructions_per_ray: None,
+            cache_references_per_ray: None,
+            cache_misses_per_ray: None,
+            llc_read_misses_per_ray: None,
+            classes: None,
+            entries_per_class: None,
         }
+    }
+
+    /// Sets the hardware counts per ray from totals (in [`super::counters::ROW_EVENTS`] order)
+    /// over `rays` traced rays.
+    pub fn set_counters(&mut self, totals: &[u64], rays: f64) {
+        let per = |i: usize| totals.get(i).map(|&x| x as f64 / rays.max(1.0));
+        self.instructions_per_ray = per(0);
+        self.cache_references_per_ray = per(1);
+        self.cache_misses_per_ray = per(2);
+        self.llc_read_misses_per_ray = per(3);
     }
 
     /// True for the reference row: Embree `rtcIntersect1` loop in random order.
@@ -210,6 +244,10 @@ pub struct BenchReport {
     pub bvh_build_s: Option<f64>,
     /// BVH bytes per triangle (nodes + triangle records).
     pub bvh_bytes_per_triangle: Option<f64>,
+    /// The instruction set of the BVH's kernels (`avx512`, `avx2`, `baseline`); absent in
+    /// reports written before the runtime dispatch.
+    #[serde(default)]
+    pub bvh_isa: Option<String>,
     /// Seconds to build the workload.
     pub workload_s: f64,
     /// Git commit of the build, when known (`CLUSTRAY_COMMIT` at build time or `git`).
@@ -218,6 +256,34 @@ pub struct BenchReport {
     pub results: Vec<ComboResult>,
     /// Sweep points.
     pub sweeps: Vec<SweepPoint>,
+    /// Under mpirun: each rank's own rows (`results` then holds the aggregate); empty, and
+    /// left out of the JSON, in one process.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ranks: Vec<RankResults>,
+    /// The ray file benchmarked (`--rays-file`), when the rays were not made from the scene.
+    #[serde(default)]
+    pub rays_file: Option<String>,
+    /// The orderings of the main table, in report order.
+    #[serde(default)]
+    pub orderings: Vec<String>,
+    /// Rays per window of the `local-sort` ordering.
+    #[serde(default)]
+    pub local_window: Option<usize>,
+    /// What the hardware counters counted, or why there are none ("not available on this
+    /// machine (perf_event_open: ...)").
+    #[serde(default)]
+    pub hw_counters: Option<String>,
+}
+
+/// One rank's rows of a benchmark shared between the ranks of an MPI job.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RankResults {
+    /// The rank.
+    pub rank: usize,
+    /// Stored rays in its share of the streams.
+    pub rays: usize,
+    /// Its rows, in the order of [`BenchReport::results`].
+    pub results: Vec<ComboResult>,
 }
 
 impl BenchReport {
@@ -227,8 +293,11 @@ impl BenchReport {
     }
 
     /// Parses a report written by [`BenchReport::to_json`].
-    pub fn from_json(text: &str) -> Result<BenchReport, String> {
-        serde_json::from_str(text).map_err(|e| e.to_string())
+    pub fn from_json(text: &str) -> crate::Result<BenchReport> {
+        serde_json::from_str(text).map_err(|e| crate::Error::Json {
+            what: "clustray bench report",
+            message: e.to_string(),
+        })
     }
 
     /// The readable terminal table.
@@ -272,9 +341,10 @@ impl BenchReport {
             self.embree_build_s,
             self.bvh_build_s
                 .map(|b| format!(
-                    ", bvh {:.2} s ({:.1} B/tri)",
+                    ", bvh {:.2} s ({:.1} B/tri, {})",
                     b,
-                    self.bvh_bytes_per_triangle.unwrap_or(0.0)
+                    self.bvh_bytes_per_triangle.unwrap_or(0.0),
+                    self.bvh_isa.as_deref().unwrap_or("isa unknown")
                 ))
                 .unwrap_or_default(),
             self.workload_s,
@@ -284,9 +354,19 @@ impl BenchReport {
                 "the sun direction"
             }
         );
+        if let Some(f) = &self.rays_file {
+            let _ = writeln!(s, "rays from {f}");
+        }
+        if let Some(h) = &self.hw_counters {
+            let _ = writeln!(s, "hardware counters: {h}");
+        }
+        let hw = self
+            .results
+            .iter()
+            .any(|r| r.instructions_per_ray.is_some());
         let _ = writeln!(
             s,
-            "{:<7} {:<18} {:<10} {:>3} {:>8} {:>17} {:>8} {:>8} {:>6} {:>6} {:>7} {:>7} {:>6}",
+            "{:<7} {:<18} {:<13} {:>3} {:>8} {:>17} {:>8} {:>8} {:>6} {:>6} {:>7} {:>7} {:>6}{}",
             "backend",
             "mode",
             "order",
@@ -299,13 +379,18 @@ impl BenchReport {
             "ord %",
             "nodes",
             "fetches",
-            "tris"
+            "tris",
+            if hw {
+                format!(" {:>8} {:>9} {:>9}", "instr", "cache-ref", "LLC-miss")
+            } else {
+                String::new()
+            }
         );
         let opt = |x: Option<f64>| x.map(|v| format!("{v:.1}")).unwrap_or_else(|| "-".into());
         for r in &self.results {
             let _ = writeln!(
                 s,
-                "{:<7} {:<18} {:<10} {:>3} {:>8.2} {:>17} {:>8.1} {:>8.2} {:>6.2} {:>6.1} {:>7} {:>7} {:>6}",
+                "{:<7} {:<18} {:<13} {:>3} {:>8.2} {:>17} {:>8.1} {:>8.2} {:>6.2} {:>6.1} {:>7} {:>7} {:>6}{}",
                 r.backend,
                 r.mode,
                 r.order,
@@ -319,7 +404,44 @@ impl BenchReport {
                 opt(r.nodes_per_ray),
                 opt(r.node_fetches_per_ray),
                 opt(r.tris_per_ray),
+                if hw {
+                    format!(
+                        " {:>8} {:>9} {:>9}",
+                        opt(r.instructions_per_ray),
+                        opt(r.cache_references_per_ray),
+                        opt(r.llc_read_misses_per_ray)
+                    )
+                } else {
+                    String::new()
+                }
             );
+        }
+        if !self.ranks.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n{} ranks; the rows above are aggregates (all rays / the slowest rank's time); per rank, Mrays/s (incl. ordering):",
+                self.ranks.len()
+            );
+            for (i, r) in self.results.iter().enumerate() {
+                let per: Vec<String> = self
+                    .ranks
+                    .iter()
+                    .map(|k| {
+                        k.results.get(i).map_or("-".into(), |c| {
+                            format!("{:.2} ({:.2})", c.mrays_per_s, c.mrays_per_s_incl_order)
+                        })
+                    })
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    "{:<7} {:<18} {:<10} {:>3}  {}",
+                    r.backend,
+                    r.mode,
+                    r.order,
+                    r.threads,
+                    per.join("  ")
+                );
+            }
         }
         let mut last = String::new();
         for p in &self.sweeps {

@@ -1,7 +1,9 @@
 //! Ordering and timing: every (engine, order) combination over the same stored streams,
 //! repetitions interleaved, medians with min/max.
 
+use super::counters::{self, CounterEvent, ROW_EVENTS};
 use super::engines::{BackendKind, Engine, Engines};
+use super::orderings::{default_local_window, order_stream_as, BenchOrder, ClassCuts};
 use super::report::{BenchReport, ComboResult, StreamInfo, SweepPoint, SweepResult};
 use super::workload::{RayKind, Stream, Workload};
 use crate::backend::embree::EmbreeMode;
@@ -53,7 +55,7 @@ impl SweepParam {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Combo {
     /// Ray order.
-    pub order: Order,
+    pub order: BenchOrder,
     /// Tracing path, or `None` for "order but do not trace".
     pub engine: Option<Engine>,
 }
@@ -80,6 +82,36 @@ pub struct BenchConfig {
     pub sweeps: Vec<(SweepParam, Vec<f64>)>,
     /// Salt of the random order.
     pub seed: u64,
+    /// Orderings of the main table when `only` is not given.
+    pub orders: Vec<BenchOrder>,
+    /// Rays per window of the `local-sort` ordering.
+    pub local_window: usize,
+    /// Largest entry cut per ray class of the BVH's `entry` mode.
+    pub entry_budget: usize,
+    /// Count hardware events per row where the kernel allows ([`counters`]).
+    pub counters: bool,
+}
+
+impl Default for BenchConfig {
+    /// One thread count (1), 5 reps, the default cluster shape for both backends, both
+    /// backends, the renderer's three orders, counting on, no sweeps.
+    fn default() -> Self {
+        BenchConfig {
+            threads: vec![1],
+            reps: 5,
+            cluster: ClusterParams::default(),
+            bvh_cluster: ClusterParams::default(),
+            backends: vec![BackendKind::Embree, BackendKind::Bvh],
+            only: None,
+            count: true,
+            sweeps: Vec::new(),
+            seed: 0,
+            orders: BenchOrder::RENDERER.to_vec(),
+            local_window: default_local_window(),
+            entry_budget: crate::bvh::entry::DEFAULT_ENTRY_BUDGET,
+            counters: true,
+        }
+    }
 }
 
 /// One stored stream ordered: its slot order and clusters (the records are gathered per cluster
@@ -88,6 +120,9 @@ pub struct BenchConfig {
 pub struct OrderedStream {
     /// The order.
     pub order: StreamOrder<Ray>,
+    /// The cached entry cuts of its ray classes (`ray-classes` ordering with the BVH's
+    /// `entry` mode only).
+    pub classes: Option<ClassCuts>,
 }
 
 /// Orders one stream with the renderer's ordering ([`StreamOrder`]: keys + radix sort + cluster
@@ -102,10 +137,37 @@ pub fn order_stream_into(
     salt: u64,
     out: &mut OrderedStream,
 ) {
-    out.order
-        .order_all(order, params, bounds, salt, &stream.rays, |r| {
-            (r.org(), r.dir())
-        });
+    order_stream_with(
+        stream,
+        order.into(),
+        params,
+        bounds,
+        salt,
+        default_local_window(),
+        out,
+    );
+}
+
+/// [`order_stream_into`] for any of the benchmark's orderings ([`BenchOrder`]).
+pub fn order_stream_with(
+    stream: &Stream,
+    order: BenchOrder,
+    params: &ClusterParams,
+    bounds: &Aabb,
+    salt: u64,
+    local_window: usize,
+    out: &mut OrderedStream,
+) {
+    out.classes = None;
+    order_stream_as(
+        stream,
+        order,
+        params,
+        bounds,
+        salt,
+        local_window,
+        &mut out.order,
+    );
 }
 
 /// [`order_stream_into`] into a fresh buffer.
@@ -124,16 +186,35 @@ pub fn order_stream(
 /// Orders every stream of the workload into `out` (buffers reused); returns the seconds.
 fn order_all(
     w: &Workload,
-    order: Order,
+    order: BenchOrder,
     params: &ClusterParams,
     bounds: &Aabb,
     salt: u64,
+    local_window: usize,
     out: &mut Vec<OrderedStream>,
 ) -> f64 {
     out.resize_with(w.streams.len(), OrderedStream::default);
     let t = Instant::now();
     for (i, (s, o)) in w.streams.iter().zip(out.iter_mut()).enumerate() {
-        order_stream_into(s, order, params, bounds, salt ^ (i as u64) << 40, o);
+        order_stream_with(
+            s,
+            order,
+            params,
+            bounds,
+            salt ^ (i as u64) << 40,
+            local_window,
+            o,
+        );
+    }
+    t.elapsed().as_secs_f64()
+}
+
+/// Builds the entry cuts of every ray class of every ordered stream (the `entry` mode's
+/// cache); returns the seconds, which that mode's rows are charged as ordering.
+fn build_cuts(engines: &Engines, streams: &mut [OrderedStream], budget: usize) -> f64 {
+    let t = Instant::now();
+    for o in streams.iter_mut() {
+        o.classes = Some(ClassCuts::build(engines, &o.order, budget));
     }
     t.elapsed().as_secs_f64()
 }
@@ -169,6 +250,15 @@ pub fn trace_timed(
 ) -> TraceTimes {
     let order = &ordered.order;
     let wall = Instant::now();
+    if let (Engine::BvhEntry, Some(classes), Some(bvh)) = (engine, &ordered.classes, engines.bvh())
+    {
+        let (g, t) = trace_classes(stream.kind, order, classes, |cut, rays| match rays {
+            Records::Closest(v) => bvh.intersect_from_cut(cut, v),
+            Records::Shadow(v) => bvh.occluded_from_cut(cut, v),
+        });
+        let [gather_s, trace_s] = split_wall(wall.elapsed().as_secs_f64(), [g, t]);
+        return TraceTimes { gather_s, trace_s };
+    }
     let (g, t) = match stream.kind {
         RayKind::Closest => order
             .clusters()
@@ -199,6 +289,56 @@ pub fn trace_timed(
     TraceTimes { gather_s, trace_s }
 }
 
+/// One task's records, as `trace_classes` hands them to the tracer.
+enum Records<'a> {
+    Closest(&'a mut [RayHit]),
+    Shadow(&'a mut [Ray]),
+}
+
+/// The `entry` mode: clusters in parallel, each cut into its classes' pieces, each piece
+/// gathered and traced from its class's cut. Returns the task seconds (gathering, tracing).
+fn trace_classes<F>(
+    kind: RayKind,
+    order: &StreamOrder<Ray>,
+    classes: &ClassCuts,
+    trace: F,
+) -> (f64, f64)
+where
+    F: Fn(&crate::bvh::entry::EntryCut, Records<'_>) + Sync,
+{
+    order
+        .clusters()
+        .par_iter()
+        .map_init(
+            || (Vec::<RayHit>::new(), Vec::<Ray>::new()),
+            |(hits, rays), c| {
+                let (mut g, mut t) = (0.0, 0.0);
+                for (start, len, cut) in classes.pieces(c.start, c.len) {
+                    let src = &order.records()[start as usize..(start + len) as usize];
+                    let t0 = Instant::now();
+                    let recs = match kind {
+                        RayKind::Closest => {
+                            hits.clear();
+                            hits.extend(src.iter().map(|&r| RayHit::new(r)));
+                            Records::Closest(hits)
+                        }
+                        RayKind::Shadow => {
+                            rays.clear();
+                            rays.extend_from_slice(src);
+                            Records::Shadow(rays)
+                        }
+                    };
+                    let t1 = Instant::now();
+                    trace(cut, recs);
+                    g += (t1 - t0).as_secs_f64();
+                    t += t1.elapsed().as_secs_f64();
+                }
+                (g, t)
+            },
+        )
+        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+}
+
 /// [`trace_timed`] over every stream of the workload, summed.
 pub fn trace_all(
     engines: &Engines,
@@ -226,6 +366,14 @@ fn count(
     let c = engines.counting(engine)?;
     for (s, o) in w.streams.iter().zip(streams) {
         let order = &o.order;
+        if let (Engine::BvhEntry, Some(classes)) = (engine, &o.classes) {
+            let b = c.backend();
+            trace_classes(s.kind, order, classes, |cut, rays| match rays {
+                Records::Closest(v) => b.intersect_from_cut(cut, v),
+                Records::Shadow(v) => b.occluded_from_cut(cut, v),
+            });
+            continue;
+        }
         match s.kind {
             RayKind::Closest => order.clusters().par_iter().for_each(|cl| {
                 let mut v: Vec<RayHit> =
@@ -257,27 +405,43 @@ pub fn median_min_max(v: &[f64]) -> (f64, f64, f64) {
     (med, s[0], s[n - 1])
 }
 
-/// Every combination of the configured backends, in report order.
+/// Every combination of the configured backends with the renderer's three orders, in report
+/// order.
 pub fn all_combos(backends: &[BackendKind]) -> Vec<Combo> {
+    combos_for(backends, &BenchOrder::RENDERER)
+}
+
+/// Every combination of the configured backends with `orders`, in report order; the
+/// `ray-classes` ordering also gets the BVH's `entry` mode.
+pub fn combos_for(backends: &[BackendKind], orders: &[BenchOrder]) -> Vec<Combo> {
     let mut v = Vec::new();
     for &b in backends {
         for e in Engine::all_of(b) {
-            for order in Order::ALL {
+            for &order in orders {
                 v.push(Combo {
                     order,
                     engine: Some(e),
                 });
             }
         }
+        if b == BackendKind::Bvh && orders.contains(&BenchOrder::RayClasses) {
+            v.push(Combo {
+                order: BenchOrder::RayClasses,
+                engine: Some(Engine::BvhEntry),
+            });
+        }
     }
     v
 }
 
-fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+fn pool(threads: usize) -> crate::Result<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| format!("cannot start {threads} worker threads: {e}"))
+        .map_err(|e| crate::Error::Threads {
+            threads,
+            message: e.to_string(),
+        })
 }
 
 /// Runs the benchmark over `workload` and fills `report.results` and `report.sweeps`.
@@ -289,7 +453,7 @@ pub fn run(
     cfg: &BenchConfig,
     report: &mut BenchReport,
     progress: &mut dyn FnMut(&str),
-) -> Result<(), String> {
+) -> crate::Result<()> {
     let total = workload.total_rays().max(1) as f64;
     report.streams = workload
         .streams
@@ -304,15 +468,15 @@ pub fn run(
     let mut combos: Vec<Combo> = cfg
         .only
         .clone()
-        .unwrap_or_else(|| all_combos(&cfg.backends));
+        .unwrap_or_else(|| combos_for(&cfg.backends, &cfg.orders));
     combos.retain(|c| c.engine.is_none_or(|e| engines.has(e)));
     // Each backend orders with its own cluster shape: one ordering per (order, shape) used.
     let shape = |c: &Combo| match c.engine {
         Some(e) if e.backend() == BackendKind::Bvh => cfg.bvh_cluster,
         _ => cfg.cluster,
     };
-    let mut orders: Vec<(Order, ClusterParams)> = Vec::new();
-    for o in Order::ALL {
+    let mut orders: Vec<(BenchOrder, ClusterParams)> = Vec::new();
+    for o in BenchOrder::ALL {
         for c in combos.iter().filter(|c| c.order == o) {
             if !orders.contains(&(o, shape(c))) {
                 orders.push((o, shape(c)));
@@ -326,26 +490,72 @@ pub fn run(
             .unwrap_or(0)
     };
     let reps = cfg.reps.max(1);
+    // The `entry` mode needs its orderings' class cuts.
+    let wants_cuts: Vec<bool> = (0..orders.len())
+        .map(|oi| {
+            combos
+                .iter()
+                .any(|c| c.engine == Some(Engine::BvhEntry) && order_of(c) == oi)
+        })
+        .collect();
+    let mut counters_note: Option<String> = (!cfg.counters).then(|| "off (--no-counters)".into());
 
     for &threads in &cfg.threads {
         let pool = pool(threads)?;
         let results = pool.install(|| -> Vec<ComboResult> {
             let mut ordered: Vec<Vec<OrderedStream>> = vec![Vec::new(); orders.len()];
             let mut order_t: Vec<Vec<f64>> = vec![Vec::new(); orders.len()];
+            let mut cut_t: Vec<Vec<f64>> = vec![Vec::new(); orders.len()];
             let mut trace_t: Vec<Vec<f64>> = vec![Vec::new(); combos.len()];
             let mut gather_t: Vec<Vec<f64>> = vec![Vec::new(); combos.len()];
+            let mut events: Vec<Option<Vec<u64>>> =
+                vec![Some(vec![0; ROW_EVENTS.len()]); combos.len()];
+            let mut counting = counters_note.is_none();
             for _rep in 0..reps {
                 for (oi, (order, params)) in orders.iter().enumerate() {
-                    let s = order_all(workload, *order, params, bounds, cfg.seed, &mut ordered[oi]);
+                    let s = order_all(
+                        workload,
+                        *order,
+                        params,
+                        bounds,
+                        cfg.seed,
+                        cfg.local_window,
+                        &mut ordered[oi],
+                    );
                     order_t[oi].push(s);
+                    if wants_cuts[oi] {
+                        cut_t[oi].push(build_cuts(engines, &mut ordered[oi], cfg.entry_budget));
+                    }
                 }
                 for (ci, c) in combos.iter().enumerate() {
                     let Some(engine) = c.engine else { continue };
                     let oi = order_of(c);
-                    let t = trace_all(engines, engine, workload, &ordered[oi]);
+                    let t = if counting {
+                        let (t, n) = counters::measure(&ROW_EVENTS, || {
+                            trace_all(engines, engine, workload, &ordered[oi])
+                        });
+                        match n {
+                            Ok(n) => {
+                                if let Some(acc) = &mut events[ci] {
+                                    acc.iter_mut().zip(n).for_each(|(a, x)| *a += x);
+                                }
+                            }
+                            Err(e) => {
+                                counters_note =
+                                    Some(format!("not available on this machine ({e})"));
+                                counting = false;
+                            }
+                        }
+                        t
+                    } else {
+                        trace_all(engines, engine, workload, &ordered[oi])
+                    };
                     trace_t[ci].push(t.trace_s);
                     gather_t[ci].push(t.gather_s);
                 }
+            }
+            if !counting {
+                events.iter_mut().for_each(|e| *e = None);
             }
             combos
                 .iter()
@@ -355,16 +565,39 @@ pub fn run(
                     let oi = order_of(c);
                     let streams = &ordered[oi];
                     let (tmed, tmin, tmax) = median_min_max(&trace_t[ci]);
-                    let omed = median_min_max(&order_t[oi]).0 + median_min_max(&gather_t[ci]).0;
+                    let cuts = if engine == Engine::BvhEntry {
+                        median_min_max(&cut_t[oi]).0
+                    } else {
+                        0.0
+                    };
+                    let omed =
+                        median_min_max(&order_t[oi]).0 + cuts + median_min_max(&gather_t[ci]).0;
                     let stats = if cfg.count {
                         count(engines, engine, workload, streams)
                     } else {
                         None
                     };
                     let clusters: usize = streams.iter().map(|s| s.order.clusters().len()).sum();
-                    Some(ComboResult::new(
+                    let mut r = ComboResult::new(
                         engine, c.order, threads, total, tmed, tmin, tmax, omed, clusters, stats,
-                    ))
+                    );
+                    if let Some(n) = &events[ci] {
+                        r.set_counters(n, total * reps as f64);
+                    }
+                    if engine == Engine::BvhEntry {
+                        let classes: Vec<&ClassCuts> =
+                            streams.iter().filter_map(|s| s.classes.as_ref()).collect();
+                        let n: usize = classes.iter().map(|c| c.len()).sum();
+                        r.classes = Some(n);
+                        r.entries_per_class = Some(
+                            classes
+                                .iter()
+                                .map(|c| c.mean_entries() * c.len() as f64)
+                                .sum::<f64>()
+                                / n.max(1) as f64,
+                        );
+                    }
+                    Some(r)
                 })
                 .collect()
         });
@@ -378,6 +611,23 @@ pub fn run(
         ));
         report.results.extend(results);
     }
+    report.hw_counters = Some(counters_note.unwrap_or_else(|| {
+        format!(
+            "perf_event_open: {} (user space, every worker thread, tracing only)",
+            ROW_EVENTS.map(CounterEvent::name).join(", ")
+        )
+    }));
+    report.local_window = Some(cfg.local_window);
+    report.orderings =
+        orders
+            .iter()
+            .map(|(o, _)| o.as_str().to_string())
+            .fold(Vec::new(), |mut v, o| {
+                if !v.contains(&o) {
+                    v.push(o);
+                }
+                v
+            });
 
     for (param, values) in &cfg.sweeps {
         let threads = cfg.threads.iter().copied().max().unwrap_or(1);
@@ -459,10 +709,11 @@ fn sweep(
         for (pi, p) in params.iter().enumerate() {
             let s = order_all(
                 workload,
-                Order::Clustered,
+                BenchOrder::Clustered,
                 p,
                 bounds,
                 cfg.seed,
+                cfg.local_window,
                 &mut ordered[pi],
             );
             order_t[pi].push(s);
@@ -490,7 +741,7 @@ fn sweep(
                     omed = omed.max(omed_e);
                     let mut r = ComboResult::new(
                         e,
-                        Order::Clustered,
+                        BenchOrder::Clustered,
                         threads,
                         total,
                         tmed,

@@ -11,6 +11,7 @@
 
 use crate::backend::{Backend, StreamKind};
 use crate::ray::{Ray, RayHit};
+use crate::rayfile::{Columns, RayFile, RayLabel, StoredRay};
 use crate::render::bsdf;
 use crate::render::camera::Camera;
 use crate::render::light::{next_event, Lights};
@@ -46,12 +47,47 @@ impl RayKind {
 /// One stored stream, in generation order (camera pixel order).
 #[derive(Clone, Debug)]
 pub struct Stream {
-    /// `bounce1`, `shadow1`, `bounce2` or `shadow2`.
-    pub name: &'static str,
+    /// `bounce1`, `shadow1`, `bounce2`, `shadow2` (a ray file's streams: its labels' names,
+    /// [`RayLabel::name`]).
+    pub name: String,
     /// Query type.
     pub kind: RayKind,
     /// The rays; `id` is the index in this vector.
     pub rays: Vec<Ray>,
+    /// What the rays are (the stream's label in a ray file).
+    pub label: RayLabel,
+    /// Per ray, the length (world units) of the path segment that ended at its origin: the
+    /// previous depth's hit distance (the camera ray's for `bounce1`/`shadow1`, the first
+    /// bounce's for `bounce2`/`shadow2`); NaN where unknown. Empty = unknown for every ray.
+    /// The termination-point ordering estimates where a ray ends from it.
+    pub prev_len: Vec<f32>,
+}
+
+impl Stream {
+    /// A stream of `rays` (ids = indices) labelled `label`, with no `prev_len`.
+    pub fn new(label: RayLabel, rays: Vec<Ray>) -> Stream {
+        Stream {
+            name: label.name(),
+            kind: if label.is_shadow() {
+                RayKind::Shadow
+            } else {
+                RayKind::Closest
+            },
+            rays: rays
+                .into_iter()
+                .enumerate()
+                .map(|(i, r)| Ray { id: i as u32, ..r })
+                .collect(),
+            label,
+            prev_len: Vec::new(),
+        }
+    }
+
+    /// `prev_len` of ray `i` (NaN when unknown).
+    #[inline]
+    pub fn prev_len_of(&self, i: usize) -> f32 {
+        self.prev_len.get(i).copied().unwrap_or(f32::NAN)
+    }
 }
 
 /// Knobs of [`Workload::build`].
@@ -94,7 +130,7 @@ impl Workload {
         let width = ((paths as f64 * aspect as f64).sqrt().round() as usize).clamp(1, paths);
         let height = (paths / width).max(1);
         let camera = Camera::new(&scene.camera, width as u32, height as u32);
-        let lights = Lights::new(scene);
+        let lights = Lights::new(scene, &scene.sky);
         let key = seed_key(p.seed);
 
         let mut primary: Vec<RayHit> = (0..width * height)
@@ -115,20 +151,15 @@ impl Workload {
         trace_chunks(tracer, &mut primary, StreamKind::Primary);
 
         let (bounce1, shadow1) = scatter_all(scene, &lights, &primary, 1, key);
-        let mut traced1: Vec<RayHit> = bounce1.iter().map(|&r| RayHit::new(r)).collect();
+        let mut traced1: Vec<RayHit> = bounce1.0.iter().map(|&r| RayHit::new(r)).collect();
         trace_chunks(tracer, &mut traced1, StreamKind::Unordered);
         // `traced1[i].ray.id` is the pixel of bounce-1 ray i.
         let (bounce2, shadow2) = scatter_all(scene, &lights, &traced1, 2, key);
 
         // Ids become stream indices (the pixel was only needed to seed the next bounce).
-        let stream = |name, kind, v: Vec<Ray>| Stream {
-            name,
-            kind,
-            rays: v
-                .into_iter()
-                .enumerate()
-                .map(|(i, r)| Ray { id: i as u32, ..r })
-                .collect(),
+        let stream = |label, (v, prev_len): (Vec<Ray>, Vec<f32>)| Stream {
+            prev_len,
+            ..Stream::new(label, v)
         };
         Workload {
             width: width as u32,
@@ -136,12 +167,77 @@ impl Workload {
             camera_rays: primary.len(),
             emitter_shadows: !lights.is_empty(),
             streams: vec![
-                stream("bounce1", RayKind::Closest, bounce1),
-                stream("shadow1", RayKind::Shadow, shadow1),
-                stream("bounce2", RayKind::Closest, bounce2),
-                stream("shadow2", RayKind::Shadow, shadow2),
+                stream(RayLabel::Bounce(1), bounce1),
+                stream(RayLabel::Shadow(1), shadow1),
+                stream(RayLabel::Bounce(2), bounce2),
+                stream(RayLabel::Shadow(2), shadow2),
             ],
         }
+    }
+
+    /// The workload stored in a ray file: one stream per label (camera, then each depth's
+    /// bounce and shadow rays, unlabelled rays last), each in file order. Shadow streams are
+    /// occlusion queries, the others closest-hit queries.
+    pub fn from_ray_file(file: &RayFile) -> Workload {
+        let mut labels: Vec<RayLabel> = Vec::new();
+        for r in &file.rays {
+            if !labels.contains(&r.label) {
+                labels.push(r.label);
+            }
+        }
+        labels.sort_by_key(|l| l.stream_rank());
+        let streams: Vec<Stream> = labels
+            .into_iter()
+            .map(|label| {
+                let mine = file.rays.iter().filter(|r| r.label == label);
+                let rays: Vec<Ray> = mine
+                    .clone()
+                    .map(|r| Ray::new(Vec3::from(r.org), Vec3::from(r.dir), r.tnear, r.tfar, 0))
+                    .collect();
+                let prev_len = if file.columns.prev_len {
+                    mine.map(|r| r.prev_len).collect()
+                } else {
+                    Vec::new()
+                };
+                Stream {
+                    prev_len,
+                    ..Stream::new(label, rays)
+                }
+            })
+            .collect();
+        Workload {
+            width: 0,
+            height: 0,
+            camera_rays: 0,
+            emitter_shadows: streams
+                .iter()
+                .any(|s| s.kind == RayKind::Shadow && s.rays.iter().any(|r| r.tfar.is_finite())),
+            streams,
+        }
+    }
+
+    /// The workload as stored rays (streams one after another, each labelled), and the
+    /// columns they need, for [`crate::rayfile::write`].
+    pub fn to_stored_rays(&self) -> (Vec<StoredRay>, Columns) {
+        let rays = self
+            .streams
+            .iter()
+            .flat_map(|s| {
+                s.rays.iter().enumerate().map(move |(i, r)| StoredRay {
+                    org: r.org().to_array(),
+                    tnear: r.tnear,
+                    dir: r.dir().to_array(),
+                    tfar: r.tfar,
+                    label: s.label,
+                    prev_len: s.prev_len_of(i),
+                })
+            })
+            .collect();
+        let columns = Columns {
+            label: self.streams.iter().any(|s| s.label != RayLabel::Unlabelled),
+            prev_len: self.streams.iter().any(|s| !s.prev_len.is_empty()),
+        };
+        (rays, columns)
     }
 
     /// Total stored rays over all streams.
@@ -163,24 +259,40 @@ fn trace_chunks(tracer: &dyn Backend, rays: &mut [RayHit], kind: StreamKind) {
         .for_each(|c| tracer.intersect(c, kind));
 }
 
+/// Rays of one stream with each ray's `prev_len`.
+type WithPrevLen = (Vec<Ray>, Vec<f32>);
+
 /// Shades every traced ray of `traced` (whose `ray.id` is its pixel) as scattering event `k`
-/// and returns the continuation and shadow rays (their `id` = pixel), in input order.
+/// and returns the continuation and shadow rays (their `id` = pixel), in input order, each
+/// with the length of the traced segment it starts from.
 fn scatter_all(
     scene: &Scene,
     lights: &Lights,
     traced: &[RayHit],
     k: u32,
     key: u64,
-) -> (Vec<Ray>, Vec<Ray>) {
+) -> (WithPrevLen, WithPrevLen) {
     let outs: Vec<(Option<Ray>, Option<Ray>)> = traced
         .par_iter()
         .map(|rh| scatter(scene, lights, rh, k, key))
         .collect();
-    let mut next = Vec::with_capacity(outs.len());
-    let mut shadow = Vec::with_capacity(outs.len());
-    for (n, s) in outs {
-        next.extend(n);
-        shadow.extend(s);
+    let mut next = (
+        Vec::with_capacity(outs.len()),
+        Vec::with_capacity(outs.len()),
+    );
+    let mut shadow = (
+        Vec::with_capacity(outs.len()),
+        Vec::with_capacity(outs.len()),
+    );
+    for ((n, s), rh) in outs.into_iter().zip(traced) {
+        // The segment that ended at this vertex: hit distance times the direction's length.
+        let len = rh.ray.tfar * rh.ray.dir().length();
+        for (out, r) in [(&mut next, n), (&mut shadow, s)] {
+            if let Some(r) = r {
+                out.0.push(r);
+                out.1.push(len);
+            }
+        }
     }
     (next, shadow)
 }

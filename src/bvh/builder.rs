@@ -4,7 +4,7 @@ use super::{Node, Tri, ARITY, EMPTY_CHILD, LEAF_BIT};
 use crate::scene::{Aabb, Mesh};
 use glam::Vec3;
 
-/// Number of SAH bins per axis.
+/// Most SAH bins per axis (the bin arrays' size; [`BuildParams::bins`] uses the first ones).
 const BINS: usize = 32;
 /// Largest leaf the build makes.
 pub(crate) const MAX_LEAF: usize = 8;
@@ -18,6 +18,30 @@ const C_PACK: f32 = 2.0;
 /// Below this depth splits are SAH; deeper ones are object-median splits, which bounds the
 /// tree depth (and so the traversal stacks) for any input.
 const SAH_DEPTH: u32 = 40;
+
+/// How thoroughly the tree is built: SAH bins per axis, and the depth up to which splits are
+/// SAH (deeper ones split at the object median, which costs less to find).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BuildParams {
+    /// SAH bins per axis, 2 to 32.
+    pub bins: usize,
+    /// Depth below which splits are SAH (at most 40).
+    pub sah_depth: u32,
+}
+
+impl BuildParams {
+    /// The full build: 32 bins, SAH at every depth.
+    pub const HIGH: BuildParams = BuildParams {
+        bins: BINS,
+        sah_depth: SAH_DEPTH,
+    };
+}
+
+impl Default for BuildParams {
+    fn default() -> Self {
+        BuildParams::HIGH
+    }
+}
 /// Nodes with more references than this recurse in parallel.
 const PAR_RECURSE: usize = 4096;
 /// Nodes with more references than this bin in parallel.
@@ -79,7 +103,11 @@ fn valid_vertex(p: [f32; 3]) -> bool {
 }
 
 /// Builds the tree over `mesh`'s valid triangles.
-pub(crate) fn build(mesh: &Mesh) -> Built {
+pub(crate) fn build(mesh: &Mesh, params: BuildParams) -> Built {
+    let params = BuildParams {
+        bins: params.bins.clamp(2, BINS),
+        sah_depth: params.sah_depth.min(SAH_DEPTH),
+    };
     use rayon::prelude::*;
     let vertex = |i: u32| mesh.positions.get(i as usize).copied();
     let refs_opt: Vec<Option<PrimRef>> = mesh
@@ -108,7 +136,7 @@ pub(crate) fn build(mesh: &Mesh) -> Built {
     let (root, max_depth) = if refs.is_empty() {
         (None, 0)
     } else {
-        let (n, d) = build_rec(&mut refs, 0, root_bb, 0);
+        let (n, d) = build_rec(&mut refs, 0, root_bb, 0, &params);
         (Some(n), d)
     };
 
@@ -161,17 +189,17 @@ fn centroid_bounds(refs: &[PrimRef]) -> Aabb {
 }
 
 #[inline]
-fn bin_of(c: f32, min: f32, scale: f32) -> usize {
-    // `as usize` saturates (NaN to 0), so this never leaves 0..BINS.
-    (((c - min) * scale) as usize).min(BINS - 1)
+fn bin_of(c: f32, min: f32, scale: f32, bins: usize) -> usize {
+    // `as usize` saturates (NaN to 0), so this never leaves 0..bins.
+    (((c - min) * scale) as usize).min(bins - 1)
 }
 
-fn bin_refs(refs: &[PrimRef], cmin: Vec3, scale: Vec3) -> Bins {
+fn bin_refs(refs: &[PrimRef], cmin: Vec3, scale: Vec3, nb: usize) -> Bins {
     let mut bins = [[EMPTY_BIN; BINS]; 3];
     for r in refs {
         let c = r.centroid();
         for a in 0..3 {
-            let b = &mut bins[a][bin_of(c[a], cmin[a], scale[a])];
+            let b = &mut bins[a][bin_of(c[a], cmin[a], scale[a], nb)];
             b.bb = b.bb.union(&r.bb);
             b.count += 1;
         }
@@ -203,15 +231,21 @@ fn bounds_of(refs: &[PrimRef]) -> Aabb {
 
 /// Recursive build of `refs` (whose union of boxes is `bb`), placed at `offset` of the final
 /// reference array. Returns the node and the depth of its deepest leaf.
-fn build_rec(refs: &mut [PrimRef], offset: u32, bb: Aabb, depth: u32) -> (BNode, u32) {
+fn build_rec(
+    refs: &mut [PrimRef],
+    offset: u32,
+    bb: Aabb,
+    depth: u32,
+    params: &BuildParams,
+) -> (BNode, u32) {
     let n = refs.len();
     if n <= 1 {
         return (make_leaf(bb, offset, n), depth);
     }
     let cb = centroid_bounds(refs);
     let ext = cb.extent();
-    let mid = if depth < SAH_DEPTH && ext.max_element() > 0.0 {
-        sah_split(refs, bb, cb)
+    let mid = if depth < params.sah_depth && ext.max_element() > 0.0 {
+        sah_split(refs, bb, cb, params.bins)
     } else {
         None
     };
@@ -231,13 +265,13 @@ fn build_rec(refs: &mut [PrimRef], offset: u32, bb: Aabb, depth: u32) -> (BNode,
     let roff = offset + mid as u32;
     let ((ln, ld), (rn, rd)) = if n > PAR_RECURSE {
         rayon::join(
-            || build_rec(l, offset, lbb, depth + 1),
-            || build_rec(r, roff, rbb, depth + 1),
+            || build_rec(l, offset, lbb, depth + 1, params),
+            || build_rec(r, roff, rbb, depth + 1, params),
         )
     } else {
         (
-            build_rec(l, offset, lbb, depth + 1),
-            build_rec(r, roff, rbb, depth + 1),
+            build_rec(l, offset, lbb, depth + 1, params),
+            build_rec(r, roff, rbb, depth + 1, params),
         )
     };
     (
@@ -284,11 +318,11 @@ fn median_split(refs: &mut [PrimRef], ext: Vec3) -> usize {
     mid
 }
 
-fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb) -> Option<SahChoice> {
+fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb, nb: usize) -> Option<SahChoice> {
     use rayon::prelude::*;
     let n = refs.len();
     let ext = cb.extent();
-    let k = BINS as f32 * (1.0 - 1e-6);
+    let k = nb as f32 * (1.0 - 1e-6);
     let scale = Vec3::new(
         if ext.x > 0.0 { k / ext.x } else { 0.0 },
         if ext.y > 0.0 { k / ext.y } else { 0.0 },
@@ -297,10 +331,10 @@ fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb) -> Option<SahChoice> {
     let cmin = cb.min;
     let bins = if n > PAR_BIN {
         refs.par_chunks(8192)
-            .map(|c| bin_refs(c, cmin, scale))
+            .map(|c| bin_refs(c, cmin, scale, nb))
             .reduce(|| [[EMPTY_BIN; BINS]; 3], merge_bins)
     } else {
-        bin_refs(refs, cmin, scale)
+        bin_refs(refs, cmin, scale, nb)
     };
     let mut best = (f32::INFINITY, 0usize, 0usize); // cost, axis, last bin of the left side
     for (a, axis_bins) in bins.iter().enumerate() {
@@ -311,7 +345,7 @@ fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb) -> Option<SahChoice> {
         let mut right_cnt = [0u32; BINS];
         let mut acc = Aabb::EMPTY;
         let mut cnt = 0;
-        for i in (1..BINS).rev() {
+        for i in (1..nb).rev() {
             acc = acc.union(&axis_bins[i].bb);
             cnt += axis_bins[i].count;
             right_area[i] = acc.surface_area();
@@ -319,7 +353,7 @@ fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb) -> Option<SahChoice> {
         }
         let mut lacc = Aabb::EMPTY;
         let mut lcnt = 0;
-        for i in 0..BINS - 1 {
+        for i in 0..nb - 1 {
             lacc = lacc.union(&axis_bins[i].bb);
             lcnt += axis_bins[i].count;
             let rc = right_cnt[i + 1];
@@ -348,7 +382,7 @@ fn sah_split(refs: &mut [PrimRef], bb: Aabb, cb: Aabb) -> Option<SahChoice> {
     }
     let (axis, last) = (best.1, best.2);
     let (m, s) = (cmin[axis], scale[axis]);
-    let mid = partition(refs, |r| bin_of(r.centroid()[axis], m, s) <= last);
+    let mid = partition(refs, |r| bin_of(r.centroid()[axis], m, s, nb) <= last);
     if mid == 0 || mid == n {
         return None;
     }

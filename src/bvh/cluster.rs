@@ -4,22 +4,22 @@
 //! still active for its node (a range of one shared index arena, compacted per node). A node
 //! is loaded once for all its active rays; its child boxes are tested against eight rays
 //! at a time in fixed-size loops that the compiler vectorises. A node reached by fewer than
-//! [`ClusterParams::fallback`] rays is finished ray by ray with the single-ray traversal.
+//! [`WalkParams::fallback`] rays is finished ray by ray with the single-ray traversal.
 //! The triangle test and the tie-break are the single-ray traversal's, and the result of a ray
 //! does not depend on the order its triangles are tested in, so both give identical results.
 
 use super::frustum::Frustum;
+use super::simd::{Lanes, Simd};
 use super::single::{
     any_from, closest_from, leaf_any, leaf_closest, new_stack, pack_any, prepare, Entry,
     LastOccluder, Stack,
 };
 use super::tri::{Best, RayPre};
 use super::{
-    cull_bound, fmin, ray_is_bad, write_hit, Bvh, ClusterParams, Counters, RayBox, ARITY, LEAF_BIT,
+    cull_bound, fmin, ray_is_bad, write_hit, Bvh, Counters, RayBox, WalkParams, ARITY, LEAF_BIT,
     SLACK,
 };
 use crate::ray::{Ray, RayHit};
-use wide::f32x8;
 
 /// Lanes of the box test.
 const W: usize = 8;
@@ -58,7 +58,7 @@ struct Walk {
     /// rays' slab-test operands in vector lanes (scalar gathers into arrays, read back as
     /// vectors, stalled on store forwarding). The entry past the last ray is a lane filler
     /// that never enters a box.
-    ray8: Vec<f32x8>,
+    ray8: Vec<[f32; 8]>,
     /// Current end of each ray's interval: the closest hit so far, or `-inf` once occluded.
     tfar: Vec<f32>,
     best: Vec<Best>,
@@ -110,12 +110,12 @@ impl Walk {
         self.frustum = None;
     }
 
-    fn push_ray(&mut self, r: &Ray, i: usize) {
-        let (pre, rb) = prepare(r);
+    #[inline(always)]
+    fn push_ray<S: Simd>(&mut self, s: S, r: &Ray, i: usize) {
+        let (pre, rb) = prepare(s, r);
         self.pre.push(pre);
         let ([x, y, z], [a, b, c]) = (rb.org, rb.inv);
-        self.ray8
-            .push(f32x8::new([x, y, z, rb.tnear, a, b, c, 0.0]));
+        self.ray8.push([x, y, z, rb.tnear, a, b, c, 0.0]);
         self.rb.push(rb);
         self.tfar.push(r.tfar);
         if !ray_is_bad(r) {
@@ -123,10 +123,12 @@ impl Walk {
         }
     }
 
-    fn run<const COUNT: bool, const ANY: bool>(
+    #[inline(always)]
+    fn run<S: Simd, const COUNT: bool, const ANY: bool>(
         &mut self,
+        s: S,
         bvh: &Bvh,
-        params: &ClusterParams,
+        params: &WalkParams,
         c: &mut Counters,
     ) {
         if self.arena.is_empty() {
@@ -139,8 +141,7 @@ impl Walk {
             ))
         }));
         // The lane filler: `tfar = -inf` fails every box.
-        self.ray8
-            .push(f32x8::new([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0]));
+        self.ray8.push([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0]);
         self.tfar.push(f32::NEG_INFINITY);
         self.stack.push(CEntry {
             child: 0,
@@ -149,20 +150,22 @@ impl Walk {
             len: self.arena.len() as u32,
         });
         while let Some(e) = self.stack.pop() {
-            let (s, l) = (e.start as usize, e.len as usize);
-            self.arena.truncate(s + l);
+            let (st, l) = (e.start as usize, e.len as usize);
+            self.arena.truncate(st + l);
             if l < params.fallback {
-                self.fallback::<COUNT, ANY>(bvh, &e, c);
+                self.fallback::<S, COUNT, ANY>(s, bvh, &e, c);
             } else if e.child & LEAF_BIT != 0 {
-                self.leaf::<COUNT, ANY>(bvh, &e, c);
+                self.leaf::<S, COUNT, ANY>(s, bvh, &e, c);
             } else {
-                self.inner::<COUNT>(bvh, &e, c);
+                self.inner::<S, COUNT>(s, bvh, &e, c);
             }
         }
     }
 
-    fn fallback<const COUNT: bool, const ANY: bool>(
+    #[inline(always)]
+    fn fallback<S: Simd, const COUNT: bool, const ANY: bool>(
         &mut self,
+        s: S,
         bvh: &Bvh,
         e: &CEntry,
         c: &mut Counters,
@@ -172,15 +175,16 @@ impl Walk {
             count: e.count,
             t: f32::NEG_INFINITY,
         };
-        let (s, l) = (e.start as usize, e.len as usize);
-        for k in s..s + l {
+        let (st, l) = (e.start as usize, e.len as usize);
+        for k in st..st + l {
             let i = self.arena[k] as usize;
             if ANY {
                 let tf = self.tfar[i];
                 if tf == f32::NEG_INFINITY {
                     continue;
                 }
-                if let Some(p) = any_from::<COUNT>(
+                if let Some(p) = any_from::<S, COUNT>(
+                    s,
                     bvh,
                     &self.pre[i],
                     &self.rb[i],
@@ -194,7 +198,8 @@ impl Walk {
                 }
             } else {
                 let b = &mut self.best[i];
-                closest_from::<COUNT>(
+                closest_from::<S, COUNT>(
+                    s,
                     bvh,
                     &self.pre[i],
                     &self.rb[i],
@@ -208,8 +213,10 @@ impl Walk {
         }
     }
 
-    fn leaf<const COUNT: bool, const ANY: bool>(
+    #[inline(always)]
+    fn leaf<S: Simd, const COUNT: bool, const ANY: bool>(
         &mut self,
+        s: S,
         bvh: &Bvh,
         e: &CEntry,
         c: &mut Counters,
@@ -225,19 +232,20 @@ impl Walk {
                 if tf == f32::NEG_INFINITY {
                     continue;
                 }
-                if let Some(p) = leaf_any(bvh, &self.pre[i], e.child, e.count, tf) {
+                if let Some(p) = leaf_any(s, bvh, &self.pre[i], e.child, e.count, tf) {
                     LastOccluder::set(&mut self.last, bvh, p);
                     self.tfar[i] = f32::NEG_INFINITY;
                 }
             } else {
                 let b = &mut self.best[i];
-                leaf_closest(bvh, &self.pre[i], e.child, e.count, b);
+                leaf_closest(s, bvh, &self.pre[i], e.child, e.count, b);
                 self.tfar[i] = b.t;
             }
         }
     }
 
-    fn inner<const COUNT: bool>(&mut self, bvh: &Bvh, e: &CEntry, c: &mut Counters) {
+    #[inline(always)]
+    fn inner<S: Simd, const COUNT: bool>(&mut self, s: S, bvh: &Bvh, e: &CEntry, c: &mut Counters) {
         let Some(node) = bvh.nodes.get(e.child as usize) else {
             return;
         };
@@ -251,20 +259,32 @@ impl Walk {
         let filler = self.tfar.len() - 1;
         // Children no ray of the cluster can enter are skipped for all rays.
         let live = match &self.frustum {
-            Some(f) => f.children(node),
-            None => node.full_mask(),
+            Some(f) => f.children(s, node),
+            None => node.full_mask(s),
         };
         for chunk in act.chunks(W) {
             let ray = |l: usize| chunk.get(l).map_or(filler, |&i| i as usize);
             // Eight rays' records as rows, transposed: one vector per component, a lane per ray.
-            let [ox, oy, oz, tn, ix, iy, iz, _] = f32x8::transpose(std::array::from_fn(|l| {
-                self.ray8.get(ray(l)).copied().unwrap_or(f32x8::ZERO)
-            }));
+            // Rows as plain arrays first, then loaded one by one: `array::from_fn` and
+            // `array::map` are not always inlined, and a lane vector made in a function outside
+            // the kernel's instruction set costs a call per lane operation.
+            let rows: [[f32; 8]; 8] =
+                std::array::from_fn(|l| self.ray8.get(ray(l)).copied().unwrap_or([0.0; 8]));
+            let [ox, oy, oz, tn, ix, iy, iz, _] = s.transpose8([
+                s.v8(rows[0]),
+                s.v8(rows[1]),
+                s.v8(rows[2]),
+                s.v8(rows[3]),
+                s.v8(rows[4]),
+                s.v8(rows[5]),
+                s.v8(rows[6]),
+                s.v8(rows[7]),
+            ]);
             let (o, inv) = ([ox, oy, oz], [ix, iy, iz]);
             // `1 / dir < 0` picks the same planes as the single-ray sign test: the two differ
             // only for `inv = -0`, where both planes give the same zero.
-            let neg = inv.map(|x| x.simd_lt(f32x8::ZERO));
-            let tf = f32x8::new(std::array::from_fn(|l| {
+            let neg = inv.map(|x| x.lt(s.s8(0.0)));
+            let tf = s.v8(std::array::from_fn(|l| {
                 cull_bound(self.tfar.get(ray(l)).copied().unwrap_or(f32::NEG_INFINITY))
             }));
             for ci in 0..ARITY {
@@ -274,21 +294,21 @@ impl Walk {
                 let lo = [node.min_x[ci], node.min_y[ci], node.min_z[ci]];
                 let hi = [node.max_x[ci], node.max_y[ci], node.max_z[ci]];
                 let mut t0 = tn;
-                let mut t1 = f32x8::INFINITY;
+                let mut t1 = s.s8(f32::INFINITY);
                 // The single-ray test's slab test, conservative the same way (exit widened
                 // by `SLACK`), as a chain over the axes: here eight rays per test keep the
                 // units busy, so latency matters less than in the single-ray walk.
                 for a in [2, 1, 0] {
-                    let (l, u) = (f32x8::splat(lo[a]), f32x8::splat(hi[a]));
+                    let (l, u) = (s.s8(lo[a]), s.s8(hi[a]));
                     let near = neg[a].select(u, l);
                     let far = neg[a].select(l, u);
-                    t0 = ((near - o[a]) * inv[a]).fast_max(t0);
-                    t1 = ((far - o[a]) * inv[a]).fast_min(t1);
+                    t0 = ((near - o[a]) * inv[a]).fmax(t0);
+                    t1 = ((far - o[a]) * inv[a]).fmin(t1);
                 }
-                let t1 = (t1 * f32x8::splat(SLACK)).fast_min(tf);
-                let hit = t0.simd_le(t1);
-                let hits = hit.to_bitmask();
-                let mn = hit.select(t0, f32x8::INFINITY).to_array();
+                let t1 = (t1 * s.s8(SLACK)).fmin(tf);
+                let hit = t0.le(t1);
+                let hits = hit.bitmask();
+                let mn = hit.select(t0, s.s8(f32::INFINITY)).to_array();
                 // The hit lanes' ray indices, in lane order, by table: eight independent
                 // stores (the rest past the new end are overwritten later), no carried count.
                 let buf = &mut self.bufs[ci];
@@ -334,74 +354,81 @@ impl Walk {
     }
 }
 
-pub(crate) fn intersect<const COUNT: bool>(
+#[inline(always)]
+pub(crate) fn intersect<S: Simd, const COUNT: bool>(
+    s: S,
     bvh: &Bvh,
     rays: &mut [RayHit],
-    params: &ClusterParams,
+    params: &WalkParams,
     c: &mut Counters,
 ) {
     if COUNT {
         c.rays += rays.len() as u64;
     }
-    with_walk(rays.len(), |w| {
-        for (i, rh) in rays.iter().enumerate() {
-            w.push_ray(&rh.ray, i);
-            w.best.push(Best::new(rh.ray.tfar));
+    // No closure around the walk: a closure is compiled on its own, without the instruction
+    // set the kernel's entry function enables, and too large to be inlined back.
+    let mut w = take_walk(rays.len());
+    for (i, rh) in rays.iter().enumerate() {
+        w.push_ray(s, &rh.ray, i);
+        w.best.push(Best::new(rh.ray.tfar));
+    }
+    w.run::<S, COUNT, false>(s, bvh, params, c);
+    for (rh, b) in rays.iter_mut().zip(&w.best) {
+        if b.prim != u32::MAX {
+            write_hit(bvh, rh, b);
         }
-        w.run::<COUNT, false>(bvh, params, c);
-        for (rh, b) in rays.iter_mut().zip(&w.best) {
-            if b.prim != u32::MAX {
-                write_hit(bvh, rh, b);
-            }
-        }
-    });
+    }
+    put_walk(w);
 }
 
-pub(crate) fn occluded<const COUNT: bool>(
+#[inline(always)]
+pub(crate) fn occluded<S: Simd, const COUNT: bool>(
+    s: S,
     bvh: &Bvh,
     rays: &mut [Ray],
-    params: &ClusterParams,
+    params: &WalkParams,
     c: &mut Counters,
 ) {
     if COUNT {
         c.rays += rays.len() as u64;
     }
-    with_walk(rays.len(), |w| {
-        for (i, r) in rays.iter().enumerate() {
-            w.push_ray(r, i);
+    let mut w = take_walk(rays.len());
+    for (i, r) in rays.iter().enumerate() {
+        w.push_ray(s, r, i);
+    }
+    // The last occluder first: rays it blocks are done before the walk.
+    if let Some(p) = LastOccluder::get(&w.last, bvh) {
+        if COUNT {
+            c.triangles_tested += 4 * w.arena.len() as u64;
         }
-        // The last occluder first: rays it blocks are done before the walk.
-        if let Some(p) = LastOccluder::get(&w.last, bvh) {
-            if COUNT {
-                c.triangles_tested += 4 * w.arena.len() as u64;
-            }
-            let before = w.arena.len();
-            let (pre, tfar) = (&w.pre, &mut w.tfar);
-            w.arena.retain(|&i| {
-                let i = i as usize;
-                let blocked = pre
-                    .get(i)
-                    .zip(tfar.get(i))
-                    .is_some_and(|(r, &tf)| pack_any(bvh, r, p, tf));
-                if blocked {
-                    if let Some(t) = tfar.get_mut(i) {
-                        *t = f32::NEG_INFINITY;
-                    }
-                }
-                !blocked
-            });
-            if w.arena.len() == before {
-                // Blocked none of this cluster: drop it until the walk finds an occluder.
-                w.last = None;
+        let before = w.arena.len();
+        let mut kept = 0;
+        for k in 0..before {
+            let i = w.arena[k] as usize;
+            let blocked = match (w.pre.get(i), w.tfar.get(i)) {
+                (Some(r), Some(&tf)) => pack_any(s, bvh, r, p, tf),
+                _ => false,
+            };
+            if blocked {
+                w.tfar[i] = f32::NEG_INFINITY;
+            } else {
+                w.arena[kept] = w.arena[k];
+                kept += 1;
             }
         }
-        w.run::<COUNT, true>(bvh, params, c);
-        for (r, &tf) in rays.iter_mut().zip(&w.tfar) {
-            if tf == f32::NEG_INFINITY {
-                r.tfar = f32::NEG_INFINITY;
-            }
+        w.arena.truncate(kept);
+        if kept == before {
+            // Blocked none of this cluster: drop it until the walk finds an occluder.
+            w.last = None;
         }
-    });
+    }
+    w.run::<S, COUNT, true>(s, bvh, params, c);
+    for (r, &tf) in rays.iter_mut().zip(&w.tfar) {
+        if tf == f32::NEG_INFINITY {
+            r.tfar = f32::NEG_INFINITY;
+        }
+    }
+    put_walk(w);
 }
 
 thread_local! {
@@ -409,18 +436,23 @@ thread_local! {
     static WALK: std::cell::RefCell<Option<Box<Walk>>> = const { std::cell::RefCell::new(None) };
 }
 
-/// Runs `f` on this thread's walk state reset for `n` rays (a fresh one if the state is
-/// already in use further up this thread's stack).
-fn with_walk<R>(n: usize, f: impl FnOnce(&mut Walk) -> R) -> R {
+/// This thread's walk state reset for `n` rays (a fresh one if the state is already in use
+/// further up this thread's stack); [`put_walk`] gives it back.
+#[inline(always)]
+fn take_walk(n: usize) -> Box<Walk> {
     let mut w = WALK
         .with(|c| c.try_borrow_mut().ok().and_then(|mut c| c.take()))
         .unwrap_or_else(|| Box::new(Walk::new(n)));
     w.reset(n);
-    let r = f(&mut w);
+    w
+}
+
+/// Keeps `w` for this thread's next walk.
+#[inline(always)]
+fn put_walk(w: Box<Walk>) {
     WALK.with(|c| {
         if let Ok(mut c) = c.try_borrow_mut() {
             *c = Some(w);
         }
     });
-    r
 }

@@ -7,6 +7,7 @@
 //! not only in real arithmetic: rounding to nearest is monotone, so the interval ends, formed
 //! with the same operations as the per-ray slab test, bracket every ray's rounded values.
 
+use super::simd::Simd;
 use super::{lanes, Node, RayBox, ARITY, SLACK};
 use glam::Vec4;
 
@@ -72,7 +73,8 @@ impl Frustum {
 
     /// Mask of the non-empty children of `n` that some ray of the set may enter (a child
     /// outside the mask is entered by none).
-    pub fn children(&self, n: &Node) -> u32 {
+    #[inline(always)]
+    pub fn children<S: Simd>(&self, s: S, n: &Node) -> u32 {
         let planes = [
             (&n.min_x, &n.max_x),
             (&n.min_y, &n.max_y),
@@ -103,13 +105,14 @@ impl Frustum {
             let t1 = (t1 * Vec4::splat(SLACK)).min(Vec4::splat(self.tfar));
             mask |= t0.cmple(t1).bitmask() << (4 * h);
         }
-        mask & n.full_mask()
+        mask & n.full_mask(s)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bvh::simd::{dispatch, Isa, Kernel, Selected};
     use crate::bvh::single::node_distances;
     use crate::bvh::test_rng::Lcg;
 
@@ -118,6 +121,25 @@ mod tests {
     /// and rays nearly parallel to a slab.
     #[test]
     fn frustum_never_culls_a_child_some_ray_enters() {
+        for isa in Isa::all_available() {
+            let (entered, culled) = dispatch(Selected::new(isa).expect("available"), Cases);
+            // The test means something: rays do enter children, and the frustum does cull.
+            assert!(entered > 1000 && culled > 1000, "{isa}: {entered} {culled}");
+        }
+    }
+
+    /// The cases of [`frustum_never_culls_a_child_some_ray_enters`] on one instruction set:
+    /// returns the children entered and culled.
+    struct Cases;
+
+    impl Kernel for Cases {
+        type Output = (u32, u32);
+        fn run<S: Simd>(self, s: S) -> (u32, u32) {
+            cases(s)
+        }
+    }
+
+    fn cases<S: Simd>(s: S) -> (u32, u32) {
         let mut g = Lcg(7);
         let (mut entered, mut culled) = (0, 0);
         for case in 0..3000 {
@@ -140,7 +162,7 @@ mod tests {
                             m
                         }
                     });
-                    (RayBox::new(o, d, 0.0), g.r(0.5, 10.0))
+                    (RayBox::new(o, d, 0.0, S::FAST_FMA), g.r(0.5, 10.0))
                 })
                 .collect();
             // As the cluster walk builds it: on the bound the box tests compare against.
@@ -158,28 +180,27 @@ mod tests {
                 n.max_z[i] = lo[2] + ext[2];
                 n.child[i] = i as u32 + 1;
             }
-            let live = f.children(&n);
+            let live = f.children(s, &n);
             let mut any = 0;
             for (r, t) in &rays {
-                any |= node_distances(&n, r, crate::bvh::cull_bound(*t)).1;
+                any |= node_distances(s, &n, r, crate::bvh::cull_bound(*t)).1;
             }
             assert_eq!(any & !live, 0, "case {case}: culled a child a ray enters");
             entered += any.count_ones();
             culled += (!live & 0xff).count_ones();
         }
-        // The test means something: rays do enter children, and the frustum does cull.
-        assert!(entered > 1000 && culled > 1000, "{entered} {culled}");
+        (entered, culled)
     }
 
     #[test]
     fn mixed_signs_or_nothing_give_no_frustum() {
-        let a = RayBox::new([0.0; 3], [1.0, 1.0, 1.0], 0.0);
-        let b = RayBox::new([0.0; 3], [1.0, -1.0, 1.0], 0.0);
+        let a = RayBox::new([0.0; 3], [1.0, 1.0, 1.0], 0.0, true);
+        let b = RayBox::new([0.0; 3], [1.0, -1.0, 1.0], 0.0, true);
         assert!(Frustum::of([(&a, 1.0), (&b, 1.0)].into_iter()).is_none());
         assert!(Frustum::of(std::iter::empty()).is_none());
-        let z = RayBox::new([0.0; 3], [0.0, 1.0, 1.0], 0.0); // 1/0 = inf
+        let z = RayBox::new([0.0; 3], [0.0, 1.0, 1.0], 0.0, true); // 1/0 = inf
         assert!(Frustum::of([(&z, 1.0)].into_iter()).is_none());
-        let i = RayBox::new([0.0; 3], [f32::INFINITY, 1.0, 1.0], 0.0); // 1/inf = 0
+        let i = RayBox::new([0.0; 3], [f32::INFINITY, 1.0, 1.0], 0.0, true); // 1/inf = 0
         assert!(Frustum::of([(&i, 1.0)].into_iter()).is_none());
     }
 }

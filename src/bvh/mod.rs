@@ -12,19 +12,25 @@
 
 mod builder;
 mod cluster;
+pub mod entry;
 mod frustum;
+mod simd;
 mod single;
 mod tri;
 
+pub use builder::BuildParams;
+use simd::{dispatch, Kernel, Selected, Simd};
+pub use simd::{Isa, IsaError, ISA_ENV};
 pub use tri::Tri;
 use tri::Tri4;
 
-/// Children per node: eight, one `wide::f32x8` lane per child in the box tests (the
-/// cluster walk's frustum test runs on two four-lane halves).
+/// Children per node: eight, one lane per child in the eight-lane box tests (the cluster
+/// walk's frustum test runs on two four-lane halves).
 pub const ARITY: usize = 8;
 
-use crate::ray::{Ray, RayHit};
+use crate::ray::{HitFilter, Ray, RayHit};
 use crate::scene::{Aabb, Mesh};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Child slot value of an empty slot.
@@ -91,12 +97,11 @@ impl Node {
         }
     }
 
-    /// Bit `i` set for each non-empty child slot `i`.
+    /// Bit `i` set for each non-empty child slot `i`, in one eight-lane compare (the slot
+    /// loop compiled to half vector, half scalar code).
     #[inline(always)]
-    pub(crate) fn full_mask(&self) -> u32 {
-        // One eight-lane compare (the slot loop compiled to half vector, half scalar code).
-        let empty = wide::u32x8::new(self.child).simd_eq(wide::u32x8::splat(EMPTY_CHILD));
-        !empty.to_bitmask() & ((1 << ARITY) - 1)
+    pub(crate) fn full_mask<S: Simd>(&self, s: S) -> u32 {
+        s.ne_u32x8(&self.child, EMPTY_CHILD)
     }
 }
 
@@ -135,7 +140,7 @@ pub struct BvhStats {
 }
 
 /// The BVH: wide nodes (root at index 0) and the reordered triangles the leaves index, stored
-/// only in packs of four.
+/// only in packs of four; and the instruction set its traversals run on.
 #[derive(Clone, Debug)]
 pub struct Bvh {
     nodes: Vec<Node>,
@@ -143,6 +148,10 @@ pub struct Bvh {
     /// leaves start at multiples of four, padded with never-hit triangles.
     packs: Vec<Tri4>,
     stats: BvhStats,
+    /// Hits the leaves reject (alpha cut-outs), if any.
+    filter: Option<Arc<dyn HitFilter>>,
+    /// The instruction set the traversals run on.
+    isa: Selected,
 }
 
 /// Work counters of one traversal call, added to shared totals once per call.
@@ -168,25 +177,47 @@ impl Counters {
     }
 }
 
-/// Tuning of the cluster traversal.
+/// Tuning of the BVH's cluster walk (how a cluster's rays traverse the tree; how rays are
+/// grouped into clusters is `cluster::ClusterParams`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ClusterParams {
+pub struct WalkParams {
     /// A node reached by fewer active rays than this is finished ray by ray (single-ray
     /// traversal of the subtree).
     pub fallback: usize,
 }
 
-impl Default for ClusterParams {
+impl Default for WalkParams {
     fn default() -> Self {
-        ClusterParams { fallback: 8 }
+        WalkParams { fallback: 8 }
     }
 }
 
 impl Bvh {
-    /// Builds the BVH over `mesh` (in parallel on rayon's current pool).
+    /// Sets the test every candidate hit must pass (alpha cut-outs; `None`: all are kept).
+    pub fn set_hit_filter(&mut self, filter: Option<Arc<dyn HitFilter>>) {
+        self.filter = filter;
+    }
+
+    /// True if the leaves' candidate hit at `(u, v)` of mesh triangle `prim` is to be
+    /// ignored (never for a BVH without a filter).
+    #[inline(always)]
+    pub(crate) fn rejects(&self, prim: u32, u: f32, v: f32) -> bool {
+        match &self.filter {
+            Some(f) => f.rejects(prim, u, v),
+            None => false,
+        }
+    }
+
+    /// Builds the BVH over `mesh` (in parallel on rayon's current pool), full quality. Its
+    /// traversals run on [`Isa::configured`] (see [`Bvh::with_isa`]).
     pub fn build(mesh: &Mesh) -> Bvh {
+        Bvh::build_with(mesh, BuildParams::HIGH)
+    }
+
+    /// Builds the BVH over `mesh` with the given build parameters.
+    pub fn build_with(mesh: &Mesh, params: BuildParams) -> Bvh {
         let t0 = Instant::now();
-        let b = builder::build(mesh);
+        let b = builder::build(mesh, params);
         let build_time = t0.elapsed();
         let n = mesh.triangle_count();
         let node_bytes = b.nodes.len() * std::mem::size_of::<Node>();
@@ -195,6 +226,7 @@ impl Bvh {
         let triangle_bytes = packs.len() * std::mem::size_of::<Tri4>();
         let per = |x: usize| if n == 0 { 0.0 } else { x as f64 / n as f64 };
         let mut bvh = Bvh {
+            filter: None,
             stats: BvhStats {
                 build_time,
                 triangles: n,
@@ -210,6 +242,7 @@ impl Bvh {
             },
             nodes: b.nodes,
             packs,
+            isa: Selected::configured(),
         };
         bvh.stats.sah_cost = bvh.compute_sah();
         bvh
@@ -218,6 +251,21 @@ impl Bvh {
     /// Build statistics.
     pub fn stats(&self) -> &BvhStats {
         &self.stats
+    }
+
+    /// The instruction set the traversals run on.
+    pub fn isa(&self) -> Isa {
+        self.isa.isa()
+    }
+
+    /// The same tree, traversed on `isa`; an error if this CPU cannot run it. Every
+    /// instruction set gives the same results bit for bit.
+    pub fn with_isa(mut self, isa: Isa) -> Result<Bvh, IsaError> {
+        self.isa = Selected::new(isa).ok_or_else(|| {
+            let names: Vec<&str> = Isa::all_available().iter().map(|i| i.name()).collect();
+            IsaError::Unavailable(isa.name(), names.join(", "))
+        })?;
+        Ok(self)
     }
 
     /// The wide nodes; the root is index 0.
@@ -284,20 +332,13 @@ impl Bvh {
     /// Closest hits of `rays`, one single-ray traversal each, counting work into `c` when
     /// `COUNT`.
     pub fn intersect_rays<const COUNT: bool>(&self, rays: &mut [RayHit], c: &mut Counters) {
-        let mut stack = single::new_stack();
-        for rh in rays {
-            single::intersect::<COUNT>(self, rh, &mut stack, c);
-        }
+        dispatch(self.isa, IntersectRays::<COUNT> { bvh: self, rays, c })
     }
 
     /// Occlusion of `rays`, one single-ray traversal each, counting work into `c` when
     /// `COUNT`.
     pub fn occluded_rays<const COUNT: bool>(&self, rays: &mut [Ray], c: &mut Counters) {
-        let mut stack = single::new_stack();
-        let mut last = None;
-        for r in rays {
-            single::occluded::<COUNT>(self, r, &mut stack, &mut last, c);
-        }
+        dispatch(self.isa, OccludedRays::<COUNT> { bvh: self, rays, c })
     }
 
     /// Closest hits of a cluster of rays in one walk of the tree. Gives exactly the results
@@ -305,10 +346,18 @@ impl Bvh {
     pub fn intersect_cluster<const COUNT: bool>(
         &self,
         rays: &mut [RayHit],
-        params: &ClusterParams,
+        params: &WalkParams,
         c: &mut Counters,
     ) {
-        cluster::intersect::<COUNT>(self, rays, params, c);
+        dispatch(
+            self.isa,
+            IntersectCluster::<COUNT> {
+                bvh: self,
+                rays,
+                params,
+                c,
+            },
+        )
     }
 
     /// Occlusion of a cluster of rays in one walk of the tree. Gives exactly the results of
@@ -316,10 +365,80 @@ impl Bvh {
     pub fn occluded_cluster<const COUNT: bool>(
         &self,
         rays: &mut [Ray],
-        params: &ClusterParams,
+        params: &WalkParams,
         c: &mut Counters,
     ) {
-        cluster::occluded::<COUNT>(self, rays, params, c);
+        dispatch(
+            self.isa,
+            OccludedCluster::<COUNT> {
+                bvh: self,
+                rays,
+                params,
+                c,
+            },
+        )
+    }
+}
+
+/// [`Bvh::intersect_rays`] as a kernel.
+struct IntersectRays<'a, const COUNT: bool> {
+    bvh: &'a Bvh,
+    rays: &'a mut [RayHit],
+    c: &'a mut Counters,
+}
+
+impl<const COUNT: bool> Kernel for IntersectRays<'_, COUNT> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        single::intersect_stream::<S, COUNT>(s, self.bvh, self.rays, self.c)
+    }
+}
+
+/// [`Bvh::occluded_rays`] as a kernel.
+struct OccludedRays<'a, const COUNT: bool> {
+    bvh: &'a Bvh,
+    rays: &'a mut [Ray],
+    c: &'a mut Counters,
+}
+
+impl<const COUNT: bool> Kernel for OccludedRays<'_, COUNT> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        single::occluded_stream::<S, COUNT>(s, self.bvh, self.rays, self.c)
+    }
+}
+
+/// [`Bvh::intersect_cluster`] as a kernel.
+struct IntersectCluster<'a, const COUNT: bool> {
+    bvh: &'a Bvh,
+    rays: &'a mut [RayHit],
+    params: &'a WalkParams,
+    c: &'a mut Counters,
+}
+
+impl<const COUNT: bool> Kernel for IntersectCluster<'_, COUNT> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        cluster::intersect::<S, COUNT>(s, self.bvh, self.rays, self.params, self.c)
+    }
+}
+
+/// [`Bvh::occluded_cluster`] as a kernel.
+struct OccludedCluster<'a, const COUNT: bool> {
+    bvh: &'a Bvh,
+    rays: &'a mut [Ray],
+    params: &'a WalkParams,
+    c: &'a mut Counters,
+}
+
+impl<const COUNT: bool> Kernel for OccludedCluster<'_, COUNT> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        cluster::occluded::<S, COUNT>(s, self.bvh, self.rays, self.params, self.c)
     }
 }
 
@@ -372,8 +491,8 @@ pub(crate) struct RayBox {
     pub near_c: [f32; 3],
     /// `-org * inv_far`, raised by more than its rounding error (exit distances).
     pub far_c: [f32; 3],
-    /// True where the fused form is valid: the CPU has FMA and every `inv` and `org * inv` is
-    /// finite (a zero direction component takes the subtracting form, whose `0 * inf` NaN the
+    /// True where the fused form is valid: the instruction set has an FMA instruction and
+    /// every `inv` and `org * inv` is finite (a zero direction component takes the subtracting form, whose `0 * inf` NaN the
     /// test ignores).
     pub fused: bool,
     pub neg: [bool; 3],
@@ -382,7 +501,7 @@ pub(crate) struct RayBox {
 
 impl RayBox {
     #[inline]
-    pub fn new(org: [f32; 3], dir: [f32; 3], tnear: f32) -> RayBox {
+    pub fn new(org: [f32; 3], dir: [f32; 3], tnear: f32, fma: bool) -> RayBox {
         let inv = [1.0 / dir[0], 1.0 / dir[1], 1.0 / dir[2]];
         let inv_far = inv.map(|x| x * SLACK);
         // `org * inv` and the subtraction below round by at most 2^-24 of it each; the shift of
@@ -390,7 +509,7 @@ impl RayBox {
         let shift = |oi: f32| oi.abs() * (1.0 / (1u32 << 21) as f32);
         let near_c = [0, 1, 2].map(|a| -(org[a] * inv[a]) - shift(org[a] * inv[a]));
         let far_c = [0, 1, 2].map(|a| -(org[a] * inv_far[a]) + shift(org[a] * inv_far[a]));
-        let fused = cfg!(all(target_feature = "avx", target_feature = "fma"))
+        let fused = fma
             && inv
                 .iter()
                 .chain(&near_c)
@@ -488,33 +607,5 @@ mod tests {
             assert_eq!(mn[l].to_bits(), m.to_bits(), "min lane {l}");
             assert_eq!(mx[l].to_bits(), x.to_bits(), "max lane {l}");
         }
-    }
-
-    /// The same rule for the watertight test's four- and eight-lane vectors (`wide`, whose
-    /// portable fallback would differ).
-    #[test]
-    fn lanes_min_max_keep_the_nan_rule() {
-        use super::tri::Lanes;
-        let a = [f32::NAN, 1.0, f32::NAN, -0.0, 3.0, f32::NAN, 0.0, -1.0];
-        let b = [2.0, f32::NAN, f32::NAN, 0.0, f32::NAN, 5.0, -0.0, -2.0];
-        fn check<L: Lanes>(a: L::Array, b: L::Array) {
-            let (x, y) = (L::from_array(a), L::from_array(b));
-            let (mn, mx) = (x.fmin(y).to_array(), x.fmax(y).to_array());
-            for l in 0..a.as_ref().len() {
-                let (p, q) = (a.as_ref()[l], b.as_ref()[l]);
-                assert_eq!(
-                    mn.as_ref()[l].to_bits(),
-                    fmin(p, q).to_bits(),
-                    "min lane {l}"
-                );
-                assert_eq!(
-                    mx.as_ref()[l].to_bits(),
-                    fmax(p, q).to_bits(),
-                    "max lane {l}"
-                );
-            }
-        }
-        check::<wide::f32x8>(a, b);
-        check::<wide::f32x4>([a[0], a[1], a[2], a[3]], [b[0], b[1], b[2], b[3]]);
     }
 }

@@ -1,9 +1,11 @@
 //! Single-ray traversal: closest hit and any hit, nearest child first.
 
+use super::simd::{Lanes, Simd};
 use super::tri::{Best, Hits, RayPre, Tri4};
-use super::{cull_bound, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, LEAF_BIT};
+use super::{
+    cull_bound, ray_is_bad, write_hit, Bvh, Counters, Node, RayBox, ARITY, EMPTY_CHILD, LEAF_BIT,
+};
 use crate::ray::{Ray, RayHit};
-use wide::f32x8;
 
 /// Traversal stack depth: the build bounds the binary depth to 72 (40 SAH levels, then
 /// median splits of at most 2^32 references), every wide node on a root-to-leaf path
@@ -14,18 +16,28 @@ pub(crate) const STACK: usize = (ARITY - 1) * 72 + 8;
 /// (exit widened by [`super::SLACK`], through `inv_far`; `bound` is [`cull_bound`] of the ray's current `tfar`, which
 /// callers keep rather than recompute per node), and the mask of the non-empty children hit
 /// (`entry <= exit`).
-#[cfg(test)]
-pub(crate) fn node_distances(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY], u32) {
+#[inline(always)]
+pub(crate) fn node_distances<S: Simd>(
+    s: S,
+    n: &Node,
+    r: &RayBox,
+    bound: f32,
+) -> ([f32; ARITY], u32) {
     if r.fused {
-        node_distances_in::<true>(n, r, bound)
+        node_distances_in::<S, true>(s, n, r, bound)
     } else {
-        node_distances_in::<false>(n, r, bound)
+        node_distances_in::<S, false>(s, n, r, bound)
     }
 }
 
 /// [`node_distances`] in the fused (`FUSED`, see [`RayBox::fused`]) or the subtracting form.
 #[inline(always)]
-fn node_distances_in<const FUSED: bool>(n: &Node, r: &RayBox, bound: f32) -> ([f32; ARITY], u32) {
+fn node_distances_in<S: Simd, const FUSED: bool>(
+    s: S,
+    n: &Node,
+    r: &RayBox,
+    bound: f32,
+) -> ([f32; ARITY], u32) {
     let (nx, fx) = if r.neg[0] {
         (&n.max_x, &n.min_x)
     } else {
@@ -41,14 +53,14 @@ fn node_distances_in<const FUSED: bool>(n: &Node, r: &RayBox, bound: f32) -> ([f
     } else {
         (&n.min_z, &n.max_z)
     };
-    let v = |a: &[f32; ARITY]| f32x8::new(*a);
-    let s = f32x8::splat;
-    let (ox, oy, oz) = (s(r.org[0]), s(r.org[1]), s(r.org[2]));
-    let (ix, iy, iz) = (s(r.inv[0]), s(r.inv[1]), s(r.inv[2]));
-    let (jx, jy, jz) = (s(r.inv_far[0]), s(r.inv_far[1]), s(r.inv_far[2]));
+    let v = |a: &[f32; ARITY]| s.v8(*a);
+    let k = |x: f32| s.s8(x);
+    let (ox, oy, oz) = (k(r.org[0]), k(r.org[1]), k(r.org[2]));
+    let (ix, iy, iz) = (k(r.inv[0]), k(r.inv[1]), k(r.inv[2]));
+    let (jx, jy, jz) = (k(r.inv_far[0]), k(r.inv_far[1]), k(r.inv_far[2]));
     let (x0, y0, z0, x1, y1, z1) = if FUSED {
         // One rounding after the exact `plane * inv + c`; `c`'s shift keeps it conservative.
-        let (nc, fc) = (r.near_c.map(s), r.far_c.map(s));
+        let (nc, fc) = (r.near_c.map(k), r.far_c.map(k));
         (
             v(nx).mul_add(ix, nc[0]),
             v(ny).mul_add(iy, nc[1]),
@@ -71,11 +83,11 @@ fn node_distances_in<const FUSED: bool>(n: &Node, r: &RayBox, bound: f32) -> ([f
     // critical path. Either returns its second operand when one is NaN (0 * inf: origin on
     // a slab plane, direction parallel); a NaN in `x` is ignored, one in `y` drops `x` too.
     // Both only widen the interval, so the test stays conservative.
-    let t0 = x0.fast_max(y0).fast_max(z0.fast_max(s(r.tnear)));
-    let t1 = x1.fast_min(y1).fast_min(z1.fast_min(s(bound)));
+    let t0 = x0.fmax(y0).fmax(z0.fmax(k(r.tnear)));
+    let t1 = x1.fmin(y1).fmin(z1.fmin(k(bound)));
     let tn = t0.to_array();
-    let mask = t0.simd_le(t1).to_bitmask();
-    (tn, mask & n.full_mask())
+    let mask = t0.le(t1).bitmask();
+    (tn, mask & s.ne_u32x8(&n.child, EMPTY_CHILD))
 }
 
 /// A traversal stack, allocated once per stream call and reused for every ray.
@@ -222,14 +234,22 @@ fn leaf_packs(bvh: &Bvh, child: u32, count: u32) -> &[Tri4] {
 /// Tests the triangles of leaf slot `child` against one ray, improving `best`: two packs
 /// at a time in eight lanes (a leaf holds at most eight triangles, so one pass).
 #[inline(always)]
-pub(crate) fn leaf_closest(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, best: &mut Best) {
+pub(crate) fn leaf_closest<S: Simd>(
+    s: S,
+    bvh: &Bvh,
+    pre: &RayPre,
+    child: u32,
+    count: u32,
+    best: &mut Best,
+) {
     let first = child & !LEAF_BIT;
     for (k, pair) in leaf_packs(bvh, child, count).chunks(2).enumerate() {
         let base = first + 8 * k as u32;
         match pair {
             [a, b] => {
-                let h = pre.intersect8(a, b, best.t);
+                let h = pre.intersect8(s, a, b, best.t);
                 offer_hits(
+                    bvh,
                     &h,
                     |l| if l < 4 { a.prim[l] } else { b.prim[l - 4] },
                     base,
@@ -237,8 +257,8 @@ pub(crate) fn leaf_closest(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, best
                 );
             }
             [a] => {
-                let h = pre.intersect4(a, best.t);
-                offer_hits(&h, |l| a.prim[l], base, best);
+                let h = pre.intersect4(s, a, best.t);
+                offer_hits(bvh, &h, |l| a.prim[l], base, best);
             }
             _ => {}
         }
@@ -249,6 +269,7 @@ pub(crate) fn leaf_closest(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, best
 /// array, mesh triangle `prim(l)`.
 #[inline(always)]
 fn offer_hits<A: AsRef<[f32]>>(
+    bvh: &Bvh,
     h: &Hits<A>,
     prim: impl Fn(usize) -> u32,
     base: u32,
@@ -260,7 +281,10 @@ fn offer_hits<A: AsRef<[f32]>>(
         let l = m.trailing_zeros() as usize;
         m &= m - 1;
         if let (Some(&t), Some(&u), Some(&v)) = (t.get(l), u.get(l), v.get(l)) {
-            best.offer((t, u, v), prim(l), base + l as u32);
+            // The filter (a texture lookup) only for hits that would be taken.
+            if t <= best.t && !bvh.rejects(prim(l), u, v) {
+                best.offer((t, u, v), prim(l), base + l as u32);
+            }
         }
     }
 }
@@ -268,12 +292,25 @@ fn offer_hits<A: AsRef<[f32]>>(
 /// The pack (index into the packs) of leaf slot `child` holding a triangle in
 /// `(tnear, tfar]` of the ray, if any (the first such pack of the leaf).
 #[inline(always)]
-pub(crate) fn leaf_any(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, tfar: f32) -> Option<u32> {
+pub(crate) fn leaf_any<S: Simd>(
+    s: S,
+    bvh: &Bvh,
+    pre: &RayPre,
+    child: u32,
+    count: u32,
+    tfar: f32,
+) -> Option<u32> {
     let p0 = (child & !LEAF_BIT) / 4;
     for (k, pair) in leaf_packs(bvh, child, count).chunks(2).enumerate() {
         let mask = match pair {
-            [a, b] => pre.intersect8(a, b, tfar).mask,
-            [a] => pre.intersect4(a, tfar).mask,
+            [a, b] => kept(bvh, &pre.intersect8(s, a, b, tfar), |l| {
+                if l < 4 {
+                    a.prim[l]
+                } else {
+                    b.prim[l - 4]
+                }
+            }),
+            [a] => kept(bvh, &pre.intersect4(s, a, tfar), |l| a.prim[l]),
             _ => 0,
         };
         if mask != 0 {
@@ -287,10 +324,31 @@ pub(crate) fn leaf_any(bvh: &Bvh, pre: &RayPre, child: u32, count: u32, tfar: f3
 /// True if a triangle of pack `pack` lies in `(tnear, tfar]` of the ray (false for an index
 /// past the end).
 #[inline(always)]
-pub(crate) fn pack_any(bvh: &Bvh, pre: &RayPre, pack: u32, tfar: f32) -> bool {
+pub(crate) fn pack_any<S: Simd>(s: S, bvh: &Bvh, pre: &RayPre, pack: u32, tfar: f32) -> bool {
     bvh.packs
         .get(pack as usize)
-        .is_some_and(|pk| pre.intersect4(pk, tfar).mask != 0)
+        .is_some_and(|pk| kept(bvh, &pre.intersect4(s, pk, tfar), |l| pk.prim[l]) != 0)
+}
+
+/// The hit lanes of `h` the BVH's hit filter keeps (all of them without a filter); lane `l`
+/// is mesh triangle `prim(l)`.
+#[inline(always)]
+fn kept<A: AsRef<[f32]>>(bvh: &Bvh, h: &Hits<A>, prim: impl Fn(usize) -> u32) -> u32 {
+    let mut mask = h.mask;
+    if mask == 0 || bvh.filter.is_none() {
+        return mask;
+    }
+    let (u, v) = (h.u.as_ref(), h.v.as_ref());
+    let mut m = mask;
+    while m != 0 {
+        let l = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let (ul, vl) = (u.get(l).copied(), v.get(l).copied());
+        if bvh.rejects(prim(l), ul.unwrap_or(0.0), vl.unwrap_or(0.0)) {
+            mask &= !(1 << l);
+        }
+    }
+    mask
 }
 
 /// The last occluder: the pack that blocked the previous occluded ray, tested first on the
@@ -324,8 +382,12 @@ impl LastOccluder {
 }
 
 /// Closest-hit traversal of the subtree `start` for one prepared ray, improving `best`.
-#[inline]
-pub(crate) fn closest_from<const COUNT: bool>(
+// The instruction-set token is the eighth argument; the others are separate borrows of the
+// cluster walk's state.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn closest_from<S: Simd, const COUNT: bool>(
+    s: S,
     bvh: &Bvh,
     pre: &RayPre,
     rb: &RayBox,
@@ -335,15 +397,17 @@ pub(crate) fn closest_from<const COUNT: bool>(
     c: &mut Counters,
 ) {
     if rb.fused {
-        closest_in::<COUNT, true>(bvh, pre, rb, start, best, stack, c)
+        closest_in::<S, COUNT, true>(s, bvh, pre, rb, start, best, stack, c)
     } else {
-        closest_in::<COUNT, false>(bvh, pre, rb, start, best, stack, c)
+        closest_in::<S, COUNT, false>(s, bvh, pre, rb, start, best, stack, c)
     }
 }
 
 /// [`closest_from`] with the box test's form fixed (see [`RayBox::fused`]).
 #[inline(always)]
-fn closest_in<const COUNT: bool, const FUSED: bool>(
+#[allow(clippy::too_many_arguments)]
+fn closest_in<S: Simd, const COUNT: bool, const FUSED: bool>(
+    s: S,
     bvh: &Bvh,
     pre: &RayPre,
     rb: &RayBox,
@@ -361,14 +425,14 @@ fn closest_in<const COUNT: bool, const FUSED: bool>(
             if COUNT {
                 c.triangles_tested += cur.count as u64;
             }
-            leaf_closest(bvh, pre, cur.child, cur.count, best);
+            leaf_closest(s, bvh, pre, cur.child, cur.count, best);
             bound = cull_bound(best.t);
         } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
             if COUNT {
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances_in::<FUSED>(n, rb, bound);
+            let (tn, m) = node_distances_in::<S, FUSED>(s, n, rb, bound);
             if m != 0 {
                 cur = order_children(bvh, n, &tn, m, stack, &mut sp);
                 continue;
@@ -391,8 +455,10 @@ fn closest_in<const COUNT: bool, const FUSED: bool>(
 
 /// Any-hit traversal of the subtree `start`: the pack of a triangle in `(tnear, tfar]`, if
 /// any.
-#[inline]
-pub(crate) fn any_from<const COUNT: bool>(
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn any_from<S: Simd, const COUNT: bool>(
+    s: S,
     bvh: &Bvh,
     pre: &RayPre,
     rb: &RayBox,
@@ -402,15 +468,17 @@ pub(crate) fn any_from<const COUNT: bool>(
     c: &mut Counters,
 ) -> Option<u32> {
     if rb.fused {
-        any_in::<COUNT, true>(bvh, pre, rb, start, tfar, stack, c)
+        any_in::<S, COUNT, true>(s, bvh, pre, rb, start, tfar, stack, c)
     } else {
-        any_in::<COUNT, false>(bvh, pre, rb, start, tfar, stack, c)
+        any_in::<S, COUNT, false>(s, bvh, pre, rb, start, tfar, stack, c)
     }
 }
 
 /// [`any_from`] with the box test's form fixed (see [`RayBox::fused`]).
 #[inline(always)]
-fn any_in<const COUNT: bool, const FUSED: bool>(
+#[allow(clippy::too_many_arguments)]
+fn any_in<S: Simd, const COUNT: bool, const FUSED: bool>(
+    s: S,
     bvh: &Bvh,
     pre: &RayPre,
     rb: &RayBox,
@@ -427,7 +495,7 @@ fn any_in<const COUNT: bool, const FUSED: bool>(
             if COUNT {
                 c.triangles_tested += cur.count as u64;
             }
-            if let Some(p) = leaf_any(bvh, pre, cur.child, cur.count, tfar) {
+            if let Some(p) = leaf_any(s, bvh, pre, cur.child, cur.count, tfar) {
                 return Some(p);
             }
         } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
@@ -435,7 +503,7 @@ fn any_in<const COUNT: bool, const FUSED: bool>(
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances_in::<FUSED>(n, rb, bound);
+            let (tn, m) = node_distances_in::<S, FUSED>(s, n, rb, bound);
             if m != 0 {
                 cur = order_any(bvh, n, &tn, m, stack, &mut sp);
                 continue;
@@ -455,17 +523,50 @@ pub(crate) const ROOT: Entry = Entry {
     t: f32::NEG_INFINITY,
 };
 
-#[inline]
-pub(crate) fn prepare(r: &Ray) -> (RayPre, RayBox) {
+/// The ray's constants for the triangle and box tests; the box test's fused form where the
+/// instruction set has a fused multiply-add instruction.
+#[inline(always)]
+pub(crate) fn prepare<S: Simd>(_: S, r: &Ray) -> (RayPre, RayBox) {
     let org = [r.org_x, r.org_y, r.org_z];
     let dir = [r.dir_x, r.dir_y, r.dir_z];
     (
         RayPre::new(org, dir, r.tnear),
-        RayBox::new(org, dir, r.tnear),
+        RayBox::new(org, dir, r.tnear, S::FAST_FMA),
     )
 }
 
-pub(crate) fn intersect<const COUNT: bool>(
+/// Closest hits of `rays`, one traversal each (one stack for all).
+#[inline(always)]
+pub(crate) fn intersect_stream<S: Simd, const COUNT: bool>(
+    s: S,
+    bvh: &Bvh,
+    rays: &mut [RayHit],
+    c: &mut Counters,
+) {
+    let mut stack = new_stack();
+    for rh in rays {
+        intersect::<S, COUNT>(s, bvh, rh, &mut stack, c);
+    }
+}
+
+/// Occlusion of `rays`, one traversal each, the last occluder tested first.
+#[inline(always)]
+pub(crate) fn occluded_stream<S: Simd, const COUNT: bool>(
+    s: S,
+    bvh: &Bvh,
+    rays: &mut [Ray],
+    c: &mut Counters,
+) {
+    let mut stack = new_stack();
+    let mut last = None;
+    for r in rays {
+        occluded::<S, COUNT>(s, bvh, r, &mut stack, &mut last, c);
+    }
+}
+
+#[inline(always)]
+fn intersect<S: Simd, const COUNT: bool>(
+    s: S,
     bvh: &Bvh,
     rh: &mut RayHit,
     stack: &mut Stack,
@@ -477,15 +578,17 @@ pub(crate) fn intersect<const COUNT: bool>(
     if ray_is_bad(&rh.ray) {
         return;
     }
-    let (pre, rb) = prepare(&rh.ray);
+    let (pre, rb) = prepare(s, &rh.ray);
     let mut best = Best::new(rh.ray.tfar);
-    closest_from::<COUNT>(bvh, &pre, &rb, ROOT, &mut best, stack, c);
+    closest_from::<S, COUNT>(s, bvh, &pre, &rb, ROOT, &mut best, stack, c);
     if best.prim != u32::MAX {
         write_hit(bvh, rh, &best);
     }
 }
 
-pub(crate) fn occluded<const COUNT: bool>(
+#[inline(always)]
+fn occluded<S: Simd, const COUNT: bool>(
+    s: S,
     bvh: &Bvh,
     ray: &mut Ray,
     stack: &mut Stack,
@@ -498,12 +601,12 @@ pub(crate) fn occluded<const COUNT: bool>(
     if ray_is_bad(ray) {
         return;
     }
-    let (pre, rb) = prepare(ray);
+    let (pre, rb) = prepare(s, ray);
     if let Some(p) = LastOccluder::get(last, bvh) {
         if COUNT {
             c.triangles_tested += 4;
         }
-        if pack_any(bvh, &pre, p, ray.tfar) {
+        if pack_any(s, bvh, &pre, p, ray.tfar) {
             ray.tfar = f32::NEG_INFINITY;
             return;
         }
@@ -511,7 +614,7 @@ pub(crate) fn occluded<const COUNT: bool>(
         // order the test would miss again, and a cached pack is then no longer in cache.
         *last = None;
     }
-    if let Some(p) = any_from::<COUNT>(bvh, &pre, &rb, ROOT, ray.tfar, stack, c) {
+    if let Some(p) = any_from::<S, COUNT>(s, bvh, &pre, &rb, ROOT, ray.tfar, stack, c) {
         LastOccluder::set(last, bvh, p);
         ray.tfar = f32::NEG_INFINITY;
     }
@@ -520,6 +623,7 @@ pub(crate) fn occluded<const COUNT: bool>(
 #[cfg(test)]
 mod tests {
     use super::node_distances;
+    use crate::bvh::simd::{dispatch, Isa, Kernel, Selected, Simd};
     use crate::bvh::test_rng::Lcg;
     use crate::bvh::{cull_bound, Node, RayBox, ARITY};
 
@@ -549,6 +653,31 @@ mod tests {
     /// from the world origin.
     #[test]
     fn slab_test_never_culls_a_child_the_ray_enters() {
+        for isa in Isa::all_available() {
+            let sel = Selected::new(isa).expect("available");
+            let (checked, fused) = dispatch(sel, SlabTest);
+            assert!(
+                checked > 20000,
+                "{isa}: only {checked} entered children checked"
+            );
+            if isa != Isa::Baseline {
+                assert!(fused > 10000, "{isa}: fused form only on {fused} rays");
+            }
+        }
+    }
+
+    /// The cases of [`slab_test_never_culls_a_child_the_ray_enters`]: returns the number of
+    /// entered children checked and of rays that took the fused form.
+    struct SlabTest;
+
+    impl Kernel for SlabTest {
+        type Output = (usize, usize);
+        fn run<S: Simd>(self, s: S) -> (usize, usize) {
+            slab_cases(s)
+        }
+    }
+
+    fn slab_cases<S: Simd>(s: S) -> (usize, usize) {
         let mut g = Lcg(11);
         let (mut checked, mut fused) = (0, 0);
         for case in 0..20000 {
@@ -592,11 +721,11 @@ mod tests {
             if d.iter().all(|&x| x == 0.0) {
                 continue;
             }
-            let rb = RayBox::new(o, d, 0.0);
+            let rb = RayBox::new(o, d, 0.0, S::FAST_FMA);
             fused += rb.fused as usize;
             // The aimed point lies at t = 1 (up to rounding of `d`).
             let bound = cull_bound(if case % 5 == 0 { 1.0 } else { g.r(0.5, 4.0) });
-            let (tn, mask) = node_distances(&n, &rb, bound);
+            let (tn, mask) = node_distances(s, &n, &rb, bound);
             for (i, &(lo, hi)) in boxes.iter().enumerate() {
                 if let Some(t0) = exact(o, d, lo, hi, bound) {
                     checked += 1;
@@ -609,9 +738,6 @@ mod tests {
                 }
             }
         }
-        assert!(checked > 20000, "only {checked} entered children checked");
-        if cfg!(all(target_feature = "avx", target_feature = "fma")) {
-            assert!(fused > 10000, "fused form only on {fused} rays");
-        }
+        (checked, fused)
     }
 }

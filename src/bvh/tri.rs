@@ -1,6 +1,6 @@
 //! Precomputed triangles and the watertight ray/triangle test (Woop, Benthin, Wald 2013).
 
-use wide::{f32x4, f32x8};
+use super::simd::{Lanes, Make, Simd};
 
 /// One triangle of the reordered leaf array: the three vertices in the mesh's order and the
 /// triangle's index in the mesh (`prim_id`).
@@ -67,102 +67,6 @@ pub(crate) struct Hits<A> {
     pub v: A,
 }
 
-/// A vector of lanes the watertight test runs on: four (one pack, SSE) or eight (two packs,
-/// one AVX register). Every operation is the same IEEE operation in each lane, so a triangle
-/// gets the same answer in either width.
-pub(crate) trait Lanes:
-    Copy
-    + std::ops::Add<Output = Self>
-    + std::ops::Sub<Output = Self>
-    + std::ops::Mul<Output = Self>
-    + std::ops::Div<Output = Self>
-    + std::ops::BitAnd<Output = Self>
-    + std::ops::BitOr<Output = Self>
-    + std::ops::Not<Output = Self>
-{
-    /// The lanes as an array.
-    type Array: Copy + AsRef<[f32]> + AsMut<[f32]>;
-    fn splat(x: f32) -> Self;
-    fn from_array(a: Self::Array) -> Self;
-    fn to_array(self) -> Self::Array;
-    /// `minps`: the second operand where either is NaN.
-    fn fmin(self, o: Self) -> Self;
-    /// `maxps`: the second operand where either is NaN.
-    fn fmax(self, o: Self) -> Self;
-    fn eq(self, o: Self) -> Self;
-    /// Unordered: true where either is NaN.
-    fn ne(self, o: Self) -> Self;
-    fn lt(self, o: Self) -> Self;
-    fn gt(self, o: Self) -> Self;
-    fn le(self, o: Self) -> Self;
-    fn any(self) -> bool;
-    fn bitmask(self) -> u32;
-    /// `b - self * a`, one rounding where the CPU has FMA.
-    fn mul_neg_add(self, a: Self, b: Self) -> Self;
-}
-
-macro_rules! lanes {
-    ($t:ty, $n:literal) => {
-        impl Lanes for $t {
-            type Array = [f32; $n];
-            #[inline(always)]
-            fn splat(x: f32) -> Self {
-                <$t>::splat(x)
-            }
-            #[inline(always)]
-            fn from_array(a: [f32; $n]) -> Self {
-                <$t>::new(a)
-            }
-            #[inline(always)]
-            fn to_array(self) -> [f32; $n] {
-                <$t>::to_array(self)
-            }
-            #[inline(always)]
-            fn fmin(self, o: Self) -> Self {
-                self.fast_min(o)
-            }
-            #[inline(always)]
-            fn fmax(self, o: Self) -> Self {
-                self.fast_max(o)
-            }
-            #[inline(always)]
-            fn eq(self, o: Self) -> Self {
-                self.simd_eq(o)
-            }
-            #[inline(always)]
-            fn ne(self, o: Self) -> Self {
-                self.simd_ne(o)
-            }
-            #[inline(always)]
-            fn lt(self, o: Self) -> Self {
-                self.simd_lt(o)
-            }
-            #[inline(always)]
-            fn gt(self, o: Self) -> Self {
-                self.simd_gt(o)
-            }
-            #[inline(always)]
-            fn le(self, o: Self) -> Self {
-                self.simd_le(o)
-            }
-            #[inline(always)]
-            fn any(self) -> bool {
-                <$t>::any(self)
-            }
-            #[inline(always)]
-            fn bitmask(self) -> u32 {
-                self.to_bitmask()
-            }
-            #[inline(always)]
-            fn mul_neg_add(self, a: Self, b: Self) -> Self {
-                <$t>::mul_neg_add(self, a, b)
-            }
-        }
-    };
-}
-lanes!(f32x4, 4);
-lanes!(f32x8, 8);
-
 #[inline(always)]
 pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -225,18 +129,19 @@ impl RayPre {
     /// the triangle, never on the traversal state or the lane, so every traversal order gives
     /// bit-identical results.
     #[inline(always)]
-    pub fn intersect4(&self, p: &Tri4, tmax: f32) -> Hits<[f32; 4]> {
-        self.watertight::<f32x4>(|vert, k| f32x4::new(p.v[vert][k]), tmax)
+    pub fn intersect4<S: Simd>(&self, s: S, p: &Tri4, tmax: f32) -> Hits<[f32; 4]> {
+        self.watertight::<S::F4>(s, |vert, k| s.v4(p.v[vert][k]), tmax)
     }
 
     /// [`RayPre::intersect4`] of two packs in one eight-lane pass: lanes 0-3 are `a`'s,
     /// 4-7 are `b`'s. A leaf of five to eight triangles costs one test instead of two.
     #[inline(always)]
-    pub fn intersect8(&self, a: &Tri4, b: &Tri4, tmax: f32) -> Hits<[f32; 8]> {
-        self.watertight::<f32x8>(
+    pub fn intersect8<S: Simd>(&self, s: S, a: &Tri4, b: &Tri4, tmax: f32) -> Hits<[f32; 8]> {
+        self.watertight::<S::F8>(
+            s,
             |vert, k| {
                 let (lo, hi) = (a.v[vert][k], b.v[vert][k]);
-                f32x8::new([lo[0], lo[1], lo[2], lo[3], hi[0], hi[1], hi[2], hi[3]])
+                s.v8([lo[0], lo[1], lo[2], lo[3], hi[0], hi[1], hi[2], hi[3]])
             },
             tmax,
         )
@@ -248,6 +153,7 @@ impl RayPre {
     #[inline(always)]
     fn watertight<L: Lanes>(
         &self,
+        m: impl Make<L>,
         vertex: impl Fn(usize, usize) -> L,
         tmax: f32,
     ) -> Hits<L::Array> {
@@ -256,14 +162,14 @@ impl RayPre {
             self.ky as usize % 3,
             self.kz as usize % 3,
         );
-        let s = L::splat;
+        let s = |x: f32| m.splat(x);
         let (ox, oy, oz) = (s(self.org[kx]), s(self.org[ky]), s(self.org[kz]));
         let (sx, sy, sz) = (s(self.sx), s(self.sy), s(self.sz));
         let az = vertex(0, kz) - oz;
         let bz = vertex(1, kz) - oz;
         let cz = vertex(2, kz) - oz;
-        // The shear of each vertex is one function of that vertex alone (fused where the CPU
-        // has FMA), so triangles sharing an edge see the same sheared endpoints: the edge
+        // The shear of each vertex is one function of that vertex alone (fused, on every
+        // instruction set), so triangles sharing an edge see the same sheared endpoints: the edge
         // functions below stay exact negatives of each other across it (watertightness).
         let ax = sx.mul_neg_add(az, vertex(0, kx) - ox);
         let ay = sy.mul_neg_add(az, vertex(0, ky) - oy);
@@ -278,7 +184,7 @@ impl RayPre {
         let on_edge = u.eq(zero) | v.eq(zero) | w.eq(zero);
         if on_edge.any() {
             // Exact-edge case: the 2D cross products in double precision, in those lanes.
-            let m = on_edge.bitmask();
+            let edge = on_edge.bitmask();
             let (a_x, a_y, b_x, b_y, c_x, c_y) = (
                 ax.to_array(),
                 ay.to_array(),
@@ -289,7 +195,7 @@ impl RayPre {
             );
             let (mut ua, mut va, mut wa) = (u.to_array(), v.to_array(), w.to_array());
             for l in 0..ua.as_ref().len() {
-                if m & (1 << l) != 0 {
+                if edge & (1 << l) != 0 {
                     let g = |a: &L::Array| a.as_ref()[l] as f64;
                     let (ax, ay, bx, by, cx, cy) =
                         (g(&a_x), g(&a_y), g(&b_x), g(&b_y), g(&c_x), g(&c_y));
@@ -298,7 +204,7 @@ impl RayPre {
                     wa.as_mut()[l] = (bx * ay - by * ax) as f32;
                 }
             }
-            (u, v, w) = (L::from_array(ua), L::from_array(va), L::from_array(wa));
+            (u, v, w) = (m.load(ua), m.load(va), m.load(wa));
         }
         // `fmin`/`fmax` are `minps`/`maxps`; a NaN lane fails the `t` test.
         let neg = u.fmin(v.fmin(w)).lt(zero);

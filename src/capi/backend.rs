@@ -3,10 +3,12 @@
 use super::error::{Error, CLUSTRAY_ERROR_BACKEND, CLUSTRAY_ERROR_UNSUPPORTED};
 use super::types::{clustray_backend, CLUSTRAY_BACKEND_BVH, CLUSTRAY_BACKEND_EMBREE};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
-use crate::backend::Backend;
+use crate::backend::{Backend, BuildQuality};
 use crate::cluster::ClusterParams;
 use crate::embree::Device;
-use crate::scene::Mesh;
+use crate::ray::HitFilter;
+use crate::scene::{AlphaMask, Mesh, Scene};
+use std::sync::Arc;
 
 /// A device's backend choice, with what it needs to build scenes.
 pub(crate) enum BackendKind {
@@ -33,6 +35,7 @@ impl BackendKind {
             }
             CLUSTRAY_BACKEND_BVH => {
                 if BVH_AVAILABLE {
+                    bvh_isa()?;
                     Ok(BackendKind::Bvh)
                 } else {
                     Err(bvh_unsupported())
@@ -53,13 +56,20 @@ impl BackendKind {
         }
     }
 
-    /// Builds an acceleration structure over `mesh`. Call inside the device's thread pool.
-    pub(crate) fn build(&self, mesh: &Mesh) -> Result<Box<dyn Backend>, Error> {
+    /// Builds an acceleration structure over `scene`'s mesh, its alpha cut-outs (`map_d`)
+    /// filtering hits, at the default build quality for its size. Call inside the device's
+    /// thread pool.
+    pub(crate) fn build(&self, scene: &Scene) -> Result<Box<dyn Backend>, Error> {
+        let mesh = &scene.mesh;
+        let quality = BuildQuality::for_triangles(mesh.triangle_count());
+        let alpha = AlphaMask::hit_filter(scene);
         match self {
-            BackendKind::Embree(device) => EmbreeBackend::new(device, mesh, EmbreeMode::Auto)
-                .map(|b| Box::new(b) as Box<dyn Backend>)
-                .map_err(|e| Error::new(CLUSTRAY_ERROR_BACKEND, e.to_string())),
-            BackendKind::Bvh => build_bvh(mesh),
+            BackendKind::Embree(device) => {
+                EmbreeBackend::with_filter(device, mesh, EmbreeMode::Auto, quality.embree(), alpha)
+                    .map(|b| Box::new(b) as Box<dyn Backend>)
+                    .map_err(|e| Error::new(CLUSTRAY_ERROR_BACKEND, e.to_string()))
+            }
+            BackendKind::Bvh => build_bvh(mesh, quality, alpha),
         }
     }
 }
@@ -72,10 +82,27 @@ impl BackendKind {
 /// Whether `CLUSTRAY_BACKEND_BVH` is usable in this build.
 const BVH_AVAILABLE: bool = true;
 
-/// Builds the BVH backend (cluster traversal) over `mesh`.
-fn build_bvh(mesh: &Mesh) -> Result<Box<dyn Backend>, Error> {
+/// The instruction set of the BVH's kernels: the best this CPU runs, or the one
+/// `CLUSTRAY_ISA` forces (an error naming the value if it is unknown or the CPU lacks it).
+fn bvh_isa() -> Result<crate::bvh::Isa, Error> {
+    crate::bvh::Isa::from_env().map_err(|e| Error::invalid(e.to_string()))
+}
+
+/// Builds the BVH backend (cluster traversal) over `mesh` at `quality`, `alpha` filtering its
+/// hits in the leaves, on [`bvh_isa`].
+fn build_bvh(
+    mesh: &Mesh,
+    quality: BuildQuality,
+    alpha: Option<Arc<dyn HitFilter>>,
+) -> Result<Box<dyn Backend>, Error> {
     use crate::backend::bvh::{BvhBackend, BvhMode};
-    Ok(Box::new(BvhBackend::new(mesh, BvhMode::Cluster)))
+    let isa = bvh_isa()?;
+    let mut bvh = crate::bvh::Bvh::build_with(mesh, quality.bvh());
+    bvh.set_hit_filter(alpha);
+    let bvh = bvh
+        .with_isa(isa)
+        .map_err(|e| Error::invalid(e.to_string()))?;
+    Ok(Box::new(BvhBackend::from_bvh(bvh, BvhMode::Cluster)))
 }
 
 /// The error for a backend this build lacks.

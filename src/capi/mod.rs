@@ -4,12 +4,13 @@
 //! Shaped like Embree's API: a **device** (backend choice and worker threads) makes **scenes**
 //! (a triangle mesh from an OBJ file or from caller arrays, with its acceleration structure);
 //! a scene answers **queries** on caller arrays of rays — closest hit (`clustray_trace`) and
-//! occlusion (`clustray_occluded`) — and **renders** images (`clustray_render`). Queries order
+//! occlusion (`clustray_occluded`) — and **renders** images (`clustray_render`), lit by the
+//! scene's emitters and its sky (`clustray_scene_new_with_sky` relights a scene). Queries order
 //! each batch (clustered, random or as given), trace it cluster by cluster on the device's
 //! threads, and return results in the caller's order.
 //!
 //! - Handles are opaque and reference counted (`*_new`, `*_retain`, `*_release`); a scene
-//!   keeps its device alive. Scenes are immutable, so any number of host threads may query
+//!   keeps its device (and a relit scene the geometry it shares) alive. Scenes are immutable, so any number of host threads may query
 //!   or render one scene at once; each call blocks its caller until done.
 //! - Every function returns a `clustray_error` code (`CLUSTRAY_OK` = 0). The only state kept
 //!   outside handles is a **thread-local last-error message**, read with
@@ -24,14 +25,16 @@
 //!
 //! The header `include/clustray.h` is generated from this module by cbindgen (see
 //! `cbindgen.toml`; `tests/capi_header.rs` fails when the committed header is out of date).
-//! This module and `embree`/`clustray-sys` are the only places in the crate with `unsafe`.
+//! This module, `embree`, `openexr` and `clustray-sys` are the only places with `unsafe`.
 #![allow(unsafe_code)]
 #![allow(non_camel_case_types)]
 
 mod backend;
 pub mod error;
 pub mod object;
+pub mod record;
 pub mod render;
+pub mod sky;
 pub mod trace;
 pub mod types;
 
@@ -42,7 +45,12 @@ pub use object::{
     clustray_scene_new_from_obj, clustray_scene_release, clustray_scene_retain,
     clustray_scene_triangle_count,
 };
+pub use record::{
+    clustray_ray_kind, clustray_record_rays, CLUSTRAY_RAYS_BOUNCE, CLUSTRAY_RAYS_CAMERA,
+    CLUSTRAY_RAYS_SHADOW, CLUSTRAY_RAYS_UNLABELLED,
+};
 pub use render::{clustray_render, clustray_render_options_init};
+pub use sky::{clustray_scene_new_with_sky, clustray_sky_init};
 pub use trace::{clustray_occluded, clustray_trace, clustray_trace_options_init};
 pub use types::*;
 

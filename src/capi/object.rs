@@ -40,14 +40,32 @@ impl Drop for clustray_device {
     }
 }
 
-/// A scene: a triangle mesh with materials and a camera, and the backend's acceleration
+/// A scene: a triangle mesh with materials, a camera and a sky, and the backend's acceleration
 /// structure over it. Immutable after creation; opaque to C; safe to trace from many threads.
+/// Scenes made by `clustray_scene_new_with_sky` share the geometry and the acceleration
+/// structure of the scene they come from.
 pub struct clustray_scene {
     magic: u64,
     pub(crate) device: Arc<clustray_device>,
-    pub(crate) scene: Scene,
+    pub(crate) scene: Arc<Scene>,
     pub(crate) bounds: Aabb,
-    pub(crate) backend: Box<dyn Backend>,
+    pub(crate) backend: Arc<dyn Backend>,
+    /// The sky renders use instead of `scene.sky`.
+    pub(crate) sky: Option<crate::sky::Sky>,
+}
+
+impl clustray_scene {
+    /// A scene sharing this one's geometry, device and acceleration structure, with `sky`.
+    pub(crate) fn with_sky(&self, sky: crate::sky::Sky) -> clustray_scene {
+        clustray_scene {
+            magic: SCENE_MAGIC,
+            device: Arc::clone(&self.device),
+            scene: Arc::clone(&self.scene),
+            bounds: self.bounds,
+            backend: Arc::clone(&self.backend),
+            sky: Some(sky),
+        }
+    }
 }
 
 impl Drop for clustray_scene {
@@ -102,7 +120,7 @@ pub(crate) unsafe fn scene_ref<'a>(
 }
 
 /// Writes a new reference into an out-parameter.
-fn hand_out<T>(out: *mut *mut T, object: T) {
+pub(crate) fn hand_out<T>(out: *mut *mut T, object: T) {
     // SAFETY: `out` was checked to be non-NULL by the caller and points to writable storage
     // for one pointer (the documented contract of every `*_new`).
     unsafe { *out = Arc::into_raw(Arc::new(object)) as *mut T };
@@ -246,7 +264,7 @@ fn finish_scene(
     scene: Scene,
     out_scene: *mut *mut clustray_scene,
 ) -> Result<(), Error> {
-    let backend = device.pool.install(|| device.backend.build(&scene.mesh))?;
+    let backend: Arc<dyn Backend> = device.pool.install(|| device.backend.build(&scene))?.into();
     let bounds = scene.mesh.bounds();
     // SAFETY: `device_ptr` is the live device just borrowed; the new reference is owned by the
     // scene and given back when the scene is freed.
@@ -259,9 +277,10 @@ fn finish_scene(
         clustray_scene {
             magic: SCENE_MAGIC,
             device: device_arc,
-            scene,
+            scene: Arc::new(scene),
             bounds,
             backend,
+            sky: None,
         },
     );
     Ok(())
@@ -306,7 +325,7 @@ pub unsafe extern "C" fn clustray_scene_new_from_obj(
 }
 
 #[cfg(unix)]
-fn path_from_bytes(bytes: &[u8]) -> Result<PathBuf, Error> {
+pub(crate) fn path_from_bytes(bytes: &[u8]) -> Result<PathBuf, Error> {
     use std::os::unix::ffi::OsStrExt;
     if bytes.is_empty() {
         return Err(Error::invalid("path is empty"));
@@ -315,7 +334,7 @@ fn path_from_bytes(bytes: &[u8]) -> Result<PathBuf, Error> {
 }
 
 #[cfg(not(unix))]
-fn path_from_bytes(bytes: &[u8]) -> Result<PathBuf, Error> {
+pub(crate) fn path_from_bytes(bytes: &[u8]) -> Result<PathBuf, Error> {
     match std::str::from_utf8(bytes) {
         Ok("") => Err(Error::invalid("path is empty")),
         Ok(s) => Ok(PathBuf::from(s)),
@@ -346,6 +365,7 @@ pub(crate) fn scene_from_arrays(positions: &[f32], indices: &[u32]) -> Result<Sc
             .map(|p| [p[0], p[1], p[2]])
             .collect(),
         normals: None,
+        uvs: None,
         indices: indices
             .chunks_exact(3)
             .map(|t| [t[0], t[1], t[2]])

@@ -145,7 +145,11 @@ pub(crate) fn render_into(
             ));
         }
     }
-    let settings = RenderSettings { camera, ..settings };
+    let settings = RenderSettings {
+        camera,
+        sky: scene.sky.clone(),
+        ..settings
+    };
     let cancel_flag = o.cancel;
     // SAFETY: the host's contract (`clustray_render_options::cancel`): NULL or an `int32_t` that
     // lives for the whole call and is only written atomically; `AtomicI32` has the same size and

@@ -163,13 +163,23 @@ fn check_len(n: usize) -> Result<(), Error> {
     Ok(())
 }
 
-/// Closest hits of `rays` into `hits` (same length), in the caller's order.
-pub(crate) fn trace_batch(
+/// Traces `rays` in the order the options ask for and writes one result per ray into `out`,
+/// in the caller's order: each ray becomes a stream record (`start`), the ordered records are
+/// traced cluster by cluster in parallel (`trace`), and `finish` turns a ray's traced record
+/// into its result. The one ordered-stream path of the closest-hit and occlusion calls.
+fn trace_in_order<S, O>(
     scene: &clustray_scene,
     rays: &[clustray_ray],
-    hits: &mut [MaybeUninit<clustray_hit>],
+    out: &mut [MaybeUninit<O>],
     opts: Option<&clustray_trace_options>,
-) -> Result<(), Error> {
+    start: impl Fn(Ray) -> S + Sync,
+    trace: impl Fn(&mut [S], Order) + Sync,
+    finish: impl Fn(&S, &clustray_ray) -> O + Sync,
+) -> Result<(), Error>
+where
+    S: Clone + Send + Sync,
+    O: Send,
+{
     let mut o = TraceOptions::from_c(&scene.device.backend, opts)?;
     o.order = o
         .order
@@ -180,35 +190,52 @@ pub(crate) fn trace_batch(
     }
     scene.device.pool.install(|| {
         let order = order_batch(rays, &o, scene);
-        let mut stream = vec![RayHit::new(inactive(0)); rays.len()];
+        let mut stream = vec![start(inactive(0)); rays.len()];
         split_clusters(&mut stream, order.clusters())
             .into_par_iter()
             .zip(order.clusters())
             .for_each(|(records, c)| {
-                for (rh, r) in records.iter_mut().zip(order.cluster(c)) {
-                    *rh = RayHit::new(*r);
+                for (rec, r) in records.iter_mut().zip(order.cluster(c)) {
+                    *rec = start(*r);
                 }
-                trace_closest(scene.backend.as_ref(), records, o.order, false);
+                trace(records, o.order);
             });
         let inverse = slots_of(&order);
-        hits.par_iter_mut().enumerate().for_each(|(src, out)| {
-            let rh = &stream[inverse[src] as usize];
-            out.write(
-                if rh.hit.geom_id == INVALID_ID || record(&rays[src], 0).is_none() {
-                    MISS
-                } else {
-                    clustray_hit {
-                        t: rh.ray.tfar,
-                        primitive: rh.hit.prim_id,
-                        u: rh.hit.u,
-                        v: rh.hit.v,
-                        normal: [rh.hit.ng_x, rh.hit.ng_y, rh.hit.ng_z],
-                    }
-                },
-            );
+        out.par_iter_mut().enumerate().for_each(|(src, res)| {
+            res.write(finish(&stream[inverse[src] as usize], &rays[src]));
         });
     });
     Ok(())
+}
+
+/// Closest hits of `rays` into `hits` (same length), in the caller's order.
+pub(crate) fn trace_batch(
+    scene: &clustray_scene,
+    rays: &[clustray_ray],
+    hits: &mut [MaybeUninit<clustray_hit>],
+    opts: Option<&clustray_trace_options>,
+) -> Result<(), Error> {
+    trace_in_order(
+        scene,
+        rays,
+        hits,
+        opts,
+        RayHit::new,
+        |records, order| trace_closest(scene.backend.as_ref(), records, order, false),
+        |rh, ray| {
+            if rh.hit.geom_id == INVALID_ID || record(ray, 0).is_none() {
+                MISS
+            } else {
+                clustray_hit {
+                    t: rh.ray.tfar,
+                    primitive: rh.hit.prim_id,
+                    u: rh.hit.u,
+                    v: rh.hit.v,
+                    normal: [rh.hit.ng_x, rh.hit.ng_y, rh.hit.ng_z],
+                }
+            }
+        },
+    )
 }
 
 /// Occlusion of `rays` into `occluded` (1 = something lies in `[tnear, tfar]`), caller's order.
@@ -218,32 +245,15 @@ pub(crate) fn occluded_batch(
     occluded: &mut [MaybeUninit<u8>],
     opts: Option<&clustray_trace_options>,
 ) -> Result<(), Error> {
-    let mut o = TraceOptions::from_c(&scene.device.backend, opts)?;
-    o.order = o
-        .order
-        .resolve(scene.scene.mesh.triangle_count(), rays.len());
-    check_len(rays.len())?;
-    if rays.is_empty() {
-        return Ok(());
-    }
-    scene.device.pool.install(|| {
-        let order = order_batch(rays, &o, scene);
-        let mut stream = vec![inactive(0); rays.len()];
-        split_clusters(&mut stream, order.clusters())
-            .into_par_iter()
-            .zip(order.clusters())
-            .for_each(|(records, c)| {
-                records.copy_from_slice(order.cluster(c));
-                trace_occluded(scene.backend.as_ref(), records, o.order);
-            });
-        let inverse = slots_of(&order);
-        occluded.par_iter_mut().enumerate().for_each(|(src, out)| {
-            let blocked =
-                stream[inverse[src] as usize].is_occluded() && record(&rays[src], 0).is_some();
-            out.write(u8::from(blocked));
-        });
-    });
-    Ok(())
+    trace_in_order(
+        scene,
+        rays,
+        occluded,
+        opts,
+        |r| r,
+        |records, order| trace_occluded(scene.backend.as_ref(), records, order),
+        |r, ray| u8::from(r.is_occluded() && record(ray, 0).is_some()),
+    )
 }
 
 /// Borrows a caller's array of `n` elements; NULL is allowed only for `n == 0`.

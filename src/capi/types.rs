@@ -2,7 +2,7 @@
 //! (so an out-of-range value from C is an `INVALID_ARGUMENT`, never undefined behaviour), rays,
 //! hits and option structs.
 
-use std::ffi::c_void;
+use std::ffi::{c_char, c_void};
 
 /// Tracing backend of a device.
 pub type clustray_backend = u32;
@@ -149,4 +149,30 @@ pub struct clustray_render_options {
     /// atomic store: `std::atomic<int32_t>` / `_Atomic int32_t`) to stop the render: it then
     /// returns `CLUSTRAY_ERROR_CANCELLED` within one depth of one pass, having written nothing.
     pub cancel: *const i32,
+}
+
+/// The light from outside a scene (`clustray_scene_new_with_sky`): a constant background or an
+/// equirectangular environment map, and an optional sun. Initialise with `clustray_sky_init`;
+/// all-zero is the default, a black sky with no sun.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct clustray_sky {
+    /// Constant background radiance, linear RGB, finite and non-negative; used when `envmap`
+    /// is NULL (default black).
+    pub environment: [f32; 3],
+    /// NULL (the default) or the path of an equirectangular `.exr` or `.hdr` environment map
+    /// (NUL-terminated; +y up, the map's centre towards -z), importance-sampled. It is read
+    /// once, by `clustray_scene_new_with_sky`.
+    pub envmap: *const c_char,
+    /// Rotation of the map about +y, degrees (default 0).
+    pub envmap_rotate_deg: f32,
+    /// Scale of the map's radiance, finite and positive; 0 (the default) means 1.
+    pub envmap_scale: f32,
+    /// Direction towards the sun (need not be unit length; must be non-zero when the sun is on).
+    pub sun_direction: [f32; 3],
+    /// Irradiance the sun gives a surface facing it, linear RGB, finite and non-negative, as
+    /// Mitsuba's `directional` emitter; all zero (the default) means no sun.
+    pub sun_irradiance: [f32; 3],
+    /// Apparent diameter of the sun in degrees, in [0, 180); 0 (the default) is a delta light.
+    pub sun_angle_deg: f32,
 }

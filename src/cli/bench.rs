@@ -1,14 +1,18 @@
 //! `clustray bench`: build a scene's secondary-ray workload once and trace it with every
 //! backend, mode and order; print a table or JSON, run sweeps, write PNG charts.
 
+use super::plot;
 use super::{CliError, ClusterKnobs};
 use clap::Args;
+use clustray::backend::BuildQuality;
+use clustray::bench::orderings::{default_local_window, parse_orders};
 use clustray::bench::{
-    all_combos, plot, run, BackendKind, BenchConfig, BenchReport, ClusterShape, Combo, Engines,
-    SweepParam, Workload, WorkloadParams,
+    combos_for, run, BackendKind, BenchConfig, BenchOrder, BenchReport, ClusterShape, Combo,
+    Engines, SweepParam, Workload, WorkloadParams,
 };
 use clustray::cluster::{ClusterParams, Order};
 use clustray::embree::Device;
+use clustray::rayfile;
 use clustray::scene::{load_obj, LoadOptions, Sidecar};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
@@ -71,6 +75,49 @@ pub struct BenchArgs {
     /// Skip the untimed BVH counting run.
     #[arg(long)]
     pub no_count: bool,
+    /// Orderings of the main table, comma-separated, or `all`. Every ordering is a key for the
+    /// same ordering engine (one bucket pass + in-bucket sort, clusters = runs of equal keys,
+    /// split at --max-cluster), quantised with the same --cluster-angle/--cluster-cells:
+    /// generation (spawn order); random (shuffle, the baseline); clustered (the paper: origin
+    /// cell Morton, then direction cell); octant-morton (direction octant, then origin Morton:
+    /// the classic coarse sort); morton (origin cell only); direction (direction cell only);
+    /// hilbert (the paper's key, origin cells along a Hilbert curve); termination (origin and
+    /// estimated termination point interleaved: Meister et al. 2020, On Ray Reordering
+    /// Techniques for Faster GPU Ray Tracing); ray-classes (origin cell, octant, direction cell;
+    /// the BVH also traces them from cached entry nodes, mode `entry`: Hendrich et al. 2019,
+    /// Ray Classification for Accelerated BVH Traversal); local-sort (the paper's key sorted
+    /// only within cache-sized windows of the spawn order, no global sort: Afra et al. 2016,
+    /// Local Shading Coherence Extraction for SIMD-Efficient Path Tracing on CPUs).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "generation,random,clustered"
+    )]
+    pub order: Vec<String>,
+    /// Benchmark the rays stored in FILE (clustray's ray stream format, binary or CSV: see the
+    /// README) against SCENE instead of making the workload from the scene; labelled rays form
+    /// one stream per label (camera, bounceN, shadowN; shadow rays are occlusion queries).
+    /// --rays does not apply.
+    #[arg(long)]
+    pub rays_file: Option<PathBuf>,
+    /// Write the workload benchmarked to FILE in the ray stream format (CSV if FILE ends in
+    /// .csv, binary otherwise), with labels and prev_len, then run the benchmark as usual.
+    #[arg(long)]
+    pub dump_rays: Option<PathBuf>,
+    /// Rays per window of the local-sort ordering [default: the per-core L2 cache's worth of
+    /// 80-byte records, a power of two].
+    #[arg(long)]
+    pub local_window: Option<usize>,
+    /// Largest cached entry cut per ray class (BVH `entry` mode), 8..=256.
+    #[arg(long, default_value_t = clustray::bvh::entry::DEFAULT_ENTRY_BUDGET)]
+    pub entry_budget: usize,
+    /// Do not read hardware counters (perf_event_open) per row.
+    #[arg(long)]
+    pub no_counters: bool,
+    /// Acceleration-structure build of both backends: low, medium or high (default: high
+    /// whatever the size, so results compare with BENCHMARKS.md, all measured at high).
+    #[arg(long)]
+    pub build_quality: Option<String>,
     /// Random seed of the workload and the random order.
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
@@ -112,14 +159,14 @@ fn parse_only(only: &[String], backends: &[BackendKind]) -> Result<Option<Vec<Co
     }
     let bad = || {
         CliError::usage(format!(
-            "--only {}: expected ORDER,BACKEND[,MODE] (ORDER generation|random|clustered, BACKEND embree|bvh|none)",
+            "--only {}: expected ORDER,BACKEND[,MODE] (ORDER one of --order's names, BACKEND embree|bvh|none)",
             only.join(",")
         ))
     };
     if only.len() < 2 || only.len() > 3 {
         return Err(bad());
     }
-    let order: Order = only[0].parse().map_err(|_| bad())?;
+    let order = BenchOrder::parse(&only[0]).map_err(|_| bad())?;
     if only[1] == "none" {
         return Ok(Some(vec![Combo {
             order,
@@ -134,7 +181,7 @@ fn parse_only(only: &[String], backends: &[BackendKind]) -> Result<Option<Vec<Co
             only[1]
         )));
     }
-    let v: Vec<Combo> = all_combos(&[kind])
+    let v: Vec<Combo> = combos_for(&[kind], &[order])
         .into_iter()
         .filter(|c| c.order == order)
         .filter(|c| only.len() < 3 || c.engine.is_some_and(|e| e.mode() == only[2]))
@@ -204,6 +251,27 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
     cluster.validate().map_err(CliError::setting)?;
     bvh_cluster.validate().map_err(CliError::setting)?;
     let only = parse_only(&a.only, &backends)?;
+    let orders = parse_orders(&a.order).map_err(|e| CliError::usage(format!("--order: {e}")))?;
+    if orders.is_empty() {
+        return Err(CliError::usage("--order: no ordering given"));
+    }
+    if a.local_window == Some(0) {
+        return Err(CliError::usage("--local-window must be positive"));
+    }
+    if !(clustray::bvh::ARITY..=clustray::bvh::entry::MAX_ENTRY_BUDGET).contains(&a.entry_budget) {
+        return Err(CliError::usage(format!(
+            "--entry-budget {} must be between {} and {}",
+            a.entry_budget,
+            clustray::bvh::ARITY,
+            clustray::bvh::entry::MAX_ENTRY_BUDGET
+        )));
+    }
+    if a.render && (a.rays_file.is_some() || a.dump_rays.is_some()) {
+        return Err(CliError::usage(
+            "--rays-file and --dump-rays apply to the stored-ray benchmark, not --render",
+        ));
+    }
+    super::render::parse_build_quality(a.build_quality.as_deref())?;
     if !a.ladder.is_empty() && a.plot.is_none() {
         return Err(CliError::usage("--ladder needs --plot DIR"));
     }
@@ -251,8 +319,14 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
         count: !a.no_count,
         sweeps,
         seed: a.seed as u64,
+        orders,
+        local_window: a.local_window.unwrap_or_else(default_local_window),
+        entry_budget: a.entry_budget,
+        counters: !a.no_counters,
     };
-    let report = bench_scene(&a, &scene_path, &cfg)?;
+    let Some(report) = super::distribute::bench_report(bench_scene(&a, &scene_path, &cfg))? else {
+        return Ok(()); // another rank of the MPI job reports
+    };
     if a.json {
         println!("{}", report.to_json());
     } else {
@@ -303,14 +377,18 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         scene.mesh.triangle_count()
     ));
     let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
-    let engines = Engines::build(
+    let quality = super::render::parse_build_quality(a.build_quality.as_deref())?
+        .unwrap_or(BuildQuality::High);
+    let engines = Engines::build_with_quality(
         &device,
         &scene.mesh,
         cfg.backends.contains(&BackendKind::Bvh),
+        quality,
     )
-    .map_err(CliError::failed)?;
+    .map_err(CliError::from_lib)?;
     say(&format!(
-        "built embree in {:.2} s{}",
+        "built ({} quality) embree in {:.2} s{}",
+        quality.as_str(),
         engines.embree_build_s,
         engines
             .bvh_build_s
@@ -318,29 +396,61 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
             .unwrap_or_default()
     ));
     let t = Instant::now();
-    let workload = Workload::build(
-        &scene,
-        engines.embree(),
-        &WorkloadParams {
-            max_rays: a.rays,
-            aspect,
-            seed: a.seed,
-        },
-    );
+    let workload = match &a.rays_file {
+        Some(f) => {
+            let file = rayfile::read(f).map_err(|e| CliError::from_lib(e.into()))?;
+            let w = Workload::from_ray_file(&file);
+            say(&format!(
+                "workload: {} rays from {} ({})",
+                w.total_rays(),
+                f.display(),
+                w.streams
+                    .iter()
+                    .map(|s| format!("{} {}", s.name, s.rays.len()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            if w.total_rays() == 0 {
+                return Err(CliError::failed(format!("{}: holds no rays", f.display())));
+            }
+            w
+        }
+        None => {
+            let w = Workload::build(
+                &scene,
+                engines.embree(),
+                &WorkloadParams {
+                    max_rays: a.rays,
+                    aspect,
+                    seed: a.seed,
+                },
+            );
+            say(&format!(
+                "workload: {} rays from {} camera rays ({}x{}) in {:.2} s",
+                w.total_rays(),
+                w.camera_rays,
+                w.width,
+                w.height,
+                t.elapsed().as_secs_f64()
+            ));
+            w
+        }
+    };
     let workload_s = t.elapsed().as_secs_f64();
-    say(&format!(
-        "workload: {} rays from {} camera rays ({}x{}) in {workload_s:.2} s",
-        workload.total_rays(),
-        workload.camera_rays,
-        workload.width,
-        workload.height
-    ));
+    if let Some(out) = &a.dump_rays {
+        let (rays, columns) = workload.to_stored_rays();
+        rayfile::write(out, &rays, columns, rayfile::Format::for_path(out))
+            .map_err(CliError::from_lib)?;
+        say(&format!("wrote {} rays to {}", rays.len(), out.display()));
+    }
     if workload.total_rays() == 0 {
         return Err(CliError::failed(format!(
             "{}: the camera sees nothing, so there are no secondary rays (give --camera)",
             path.display()
         )));
     }
+    // Under mpirun: this rank's share of every stream.
+    let workload = super::distribute::bench_streams(workload)?;
     let mut report = BenchReport {
         scene: path.display().to_string(),
         triangles: scene.mesh.triangle_count(),
@@ -359,15 +469,17 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         embree_build_s: engines.embree_build_s,
         bvh_build_s: engines.bvh_build_s,
         bvh_bytes_per_triangle: engines.bvh_bytes_per_triangle,
+        bvh_isa: engines.bvh_isa.map(|i| i.name().to_string()),
         workload_s,
         commit: git_commit(),
+        rays_file: a.rays_file.as_ref().map(|f| f.display().to_string()),
         ..BenchReport::default()
     };
     let bounds = scene.mesh.bounds();
     run(&engines, &workload, &bounds, cfg, &mut report, &mut |s| {
         say(s)
     })
-    .map_err(CliError::failed)?;
+    .map_err(CliError::from_lib)?;
     Ok(report)
 }
 
@@ -445,7 +557,7 @@ fn bench_render(
                         &mut |s| say(s),
                     )
                 })
-                .map_err(CliError::failed)?;
+                .map_err(CliError::from_lib)?;
             r.scene = path.display().to_string();
             if !a.json {
                 print!("{}", r.table());

@@ -4,8 +4,12 @@
 //! (rejected before any work starts).
 
 mod bench;
+mod distribute;
 mod gen_scene;
+#[cfg(feature = "mpi")]
+mod mpi;
 mod output;
+mod plot;
 mod render;
 mod scene_flags;
 
@@ -112,24 +116,74 @@ fn flag_of(setting: &str) -> &str {
 
 /// Runs the CLI and returns the exit status.
 pub fn main() -> i32 {
+    // Under an MPI launcher every rank runs this; MPI lives until the end of `main`.
+    #[cfg(feature = "mpi")]
+    let _mpi = match mpi::start() {
+        Ok(session) => session,
+        Err(e) => {
+            eprintln!("clustray: error: {e}");
+            return 1;
+        }
+    };
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
+            // Every rank parses the same command line: one of them says what is wrong.
+            if distribute::is_root() {
+                let _ = e.print();
+            }
             return code;
         }
     };
-    let result = match cli.command {
-        Command::Render(args) => render::run(args),
-        Command::Bench(args) => bench::run_cli(args),
-        Command::GenScene(args) => gen_scene::run(args),
-    };
+    // A bad `CLUSTRAY_ISA` is a bad parameter, reported before any work: an unknown name by
+    // one rank (every rank has it), one this CPU lacks by each rank that lacks it (the ranks'
+    // CPUs may differ; unset, each runs its best, and every path renders the same image).
+    if !matches!(cli.command, Command::GenScene(_)) {
+        if let Err(e) = clustray::bvh::Isa::from_env() {
+            if distribute::is_root() || matches!(e, clustray::bvh::IsaError::Unavailable(..)) {
+                eprintln!("clustray: error: {e}");
+            }
+            return 2;
+        }
+    }
+    let result = run(cli.command);
+    #[cfg(feature = "mpi")]
+    if mpi::shared() {
+        return mpi::settle(result);
+    }
     match result {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("clustray: error: {}", e.message);
             e.status
         }
+    }
+}
+
+fn run(command: Command) -> Result<(), CliError> {
+    match command {
+        #[cfg(feature = "mpi")]
+        Command::Render(args) if mpi::shared() && mpi::rank() != 0 => {
+            let mut args = args;
+            args.quiet = true;
+            if args.mpi.broadcast_scene {
+                mpi::render::broadcast_worker(args)
+            } else {
+                render::run(args)
+            }
+        }
+        #[cfg(feature = "mpi")]
+        Command::Bench(args) if mpi::shared() => {
+            mpi::bench::check_args(&args)?;
+            let mut args = args;
+            args.quiet |= mpi::rank() != 0;
+            bench::run_cli(args)
+        }
+        #[cfg(feature = "mpi")]
+        Command::GenScene(_) if mpi::rank() != 0 => Ok(()),
+        Command::Render(args) => render::run(args),
+        Command::Bench(args) => bench::run_cli(args),
+        Command::GenScene(args) => gen_scene::run(args),
     }
 }

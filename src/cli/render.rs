@@ -5,11 +5,11 @@ use super::{CliError, ClusterKnobs};
 use clap::Args;
 use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
-use clustray::backend::Backend;
+use clustray::backend::{Backend, BuildQuality};
 use clustray::cluster::{ClusterParams, Order};
 use clustray::embree::Device;
 use clustray::image_io::PngLook;
-use clustray::render::{render, Control, RenderSettings, RenderStats};
+use clustray::render::{Control, RenderSettings, RenderStats};
 use clustray::scene::{load_obj, LoadOptions, Sidecar};
 use clustray::sky::SkySpec;
 use std::path::{Path, PathBuf};
@@ -48,6 +48,10 @@ pub struct RenderArgs {
     /// How Embree is given each cluster: auto, coherent-stream, incoherent-stream, single.
     #[arg(long, default_value = "auto")]
     pub embree_mode: String,
+    /// Acceleration-structure build: low, medium or high (default: high up to 1M triangles,
+    /// medium above).
+    #[arg(long)]
+    pub build_quality: Option<String>,
     /// Random seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u32,
@@ -80,10 +84,17 @@ pub struct RenderArgs {
     /// No progress bar and no summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Sharing the frame between the ranks of an MPI job.
+    #[cfg(feature = "mpi")]
+    #[command(flatten)]
+    pub mpi: super::mpi::render::MpiArgs,
 }
 
 /// An output path must be in an existing, writable directory; checked before rendering.
 fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
+    if !super::distribute::is_root() {
+        return Ok(()); // only rank 0 of an MPI job writes files
+    }
     clustray::image_io::check_output_path(path).map_err(|e| CliError::usage(format!("{flag}: {e}")))
 }
 
@@ -110,6 +121,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.threads == Some(0) || a.threads.is_some_and(|t| t > 4096) {
         return Err(CliError::usage("--threads must be between 1 and 4096"));
     }
+    let build_quality = parse_build_quality(a.build_quality.as_deref())?;
     // Fill size from the sidecar when not given, then validate everything before working.
     let sidecar = Sidecar::load(&Sidecar::path_for(&a.scene))
         .map_err(|e| CliError::failed(e.to_string()))?
@@ -159,6 +171,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         sky,
         embree_mode,
         bvh_mode,
+        build_quality,
     };
     pool.install(|| render_with(&a, &job))
 }
@@ -171,6 +184,45 @@ struct Job {
     sky: SkySpec,
     embree_mode: EmbreeMode,
     bvh_mode: BvhMode,
+    /// `None`: chosen by the scene's size once it is loaded.
+    build_quality: Option<BuildQuality>,
+}
+
+/// Parses `--build-quality` (`None`: chosen by scene size once it is loaded).
+pub(crate) fn parse_build_quality(s: Option<&str>) -> Result<Option<BuildQuality>, CliError> {
+    s.map(|q| {
+        BuildQuality::parse(q).ok_or_else(|| {
+            CliError::usage(format!("--build-quality {q}: expected low, medium or high"))
+        })
+    })
+    .transpose()
+}
+
+/// The backend a render traces with: the BVH (`bvh`) or Embree in `mode`, built at `quality`,
+/// with the scene's alpha mask as its hit filter where the scene has one; and for the BVH, the
+/// instruction set its kernels run on (`CLUSTRAY_ISA` or the CPU's best).
+pub(crate) fn build_backend(
+    bvh: bool,
+    scene: &clustray::scene::Scene,
+    mode: EmbreeMode,
+    bvh_mode: BvhMode,
+    quality: BuildQuality,
+) -> Result<(Box<dyn Backend>, Option<clustray::bvh::Isa>), CliError> {
+    let alpha = clustray::scene::AlphaMask::hit_filter(scene);
+    Ok(if bvh {
+        let b = BvhBackend::with_filter(&scene.mesh, bvh_mode, quality, alpha);
+        let isa = b.bvh().isa();
+        (Box::new(b), Some(isa))
+    } else {
+        let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
+        (
+            Box::new(
+                EmbreeBackend::with_filter(&device, &scene.mesh, mode, quality.embree(), alpha)
+                    .map_err(|e| CliError::failed(e.to_string()))?,
+            ),
+            None,
+        )
+    })
 }
 
 fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
@@ -191,23 +243,22 @@ fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
     )
     .map_err(|e| CliError::failed(e.to_string()))?;
     scene.camera = job.camera.apply(scene.camera)?;
-    for w in &scene.warnings {
+    for w in scene
+        .warnings
+        .iter()
+        .filter(|_| super::distribute::is_root())
+    {
         eprintln!("clustray: warning: {w}");
     }
     let read_s = t_load.elapsed().as_secs_f64();
+    let quality = job
+        .build_quality
+        .unwrap_or(BuildQuality::for_triangles(scene.mesh.triangle_count()));
     let t_build = Instant::now();
-    let backend: Box<dyn Backend> = if a.backend == "bvh" {
-        Box::new(BvhBackend::new(&scene.mesh, bvh_mode))
-    } else {
-        let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
-        Box::new(
-            EmbreeBackend::new(&device, &scene.mesh, mode)
-                .map_err(|e| CliError::failed(e.to_string()))?,
-        )
-    };
+    let (backend, bvh_isa) = build_backend(a.backend == "bvh", &scene, mode, bvh_mode, quality)?;
     let build_s = t_build.elapsed().as_secs_f64();
-    let load_s = t_load.elapsed().as_secs_f64();
-    if scene.emissive_triangles().is_empty() && scene.sky.is_black() {
+    if scene.emissive_triangles().is_empty() && scene.sky.is_black() && super::distribute::is_root()
+    {
         eprintln!(
             "clustray: warning: {}: no emitter and a black sky: the image will be black",
             a.scene.display()
@@ -227,24 +278,35 @@ fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
     );
     bar.set_length(1000);
     let mut progress = |f: f64| bar.set_position((f * 1000.0) as u64);
-    let (film, stats) = render(
+    let Some((film, stats)) = super::distribute::render_frame(
+        a,
         &scene,
+        &job.sky,
         backend.as_ref(),
         settings,
         &mut Control {
             progress: Some(&mut progress),
             cancel: None,
         },
-    )
-    .map_err(CliError::from_lib)?;
+    )?
+    else {
+        return Ok(()); // another rank of the MPI job writes the outputs
+    };
     bar.finish_and_clear();
 
     super::output::write_outputs(&film, &a.out, a.exr.as_deref(), job.png_look)?;
     if !a.quiet {
-        print_summary(a, &scene, settings, &stats, load_s);
+        print_summary(a, &scene, settings, &stats, (read_s, build_s, quality));
     }
     if let Some(path) = &a.stats_json {
-        let json = stats_json(a, &scene, settings, &stats, read_s, build_s);
+        let json = stats_json(
+            a,
+            &scene,
+            settings,
+            &stats,
+            (read_s, build_s, quality),
+            bvh_isa,
+        );
         clustray::image_io::write_bytes_atomic(path, json.as_bytes())
             .map_err(|e| CliError::failed(e.to_string()))?;
     }
@@ -257,8 +319,8 @@ fn stats_json(
     scene: &clustray::scene::Scene,
     s: &RenderSettings,
     stats: &RenderStats,
-    load_s: f64,
-    build_s: f64,
+    (load_s, build_s, quality): (f64, f64, BuildQuality),
+    bvh_isa: Option<clustray::bvh::Isa>,
 ) -> String {
     let (o, t, sh) = stats.stage_seconds();
     let depths: Vec<serde_json::Value> = stats
@@ -286,6 +348,7 @@ fn stats_json(
         "order": s.order.as_str(),
         "resolved_order": stats.order.as_str(),
         "backend": a.backend,
+        "bvh_isa": bvh_isa.map(|i| i.name()),
         "threads": rayon::current_num_threads(),
         "cluster_angle": s.cluster.angle_deg,
         "cluster_cells": s.cluster.cells,
@@ -293,6 +356,7 @@ fn stats_json(
         "render_s": stats.seconds,
         "load_s": load_s,
         "build_s": build_s,
+        "build_quality": quality.as_str(),
         "ordering_s": o,
         "tracing_s": t,
         "shading_s": sh,
@@ -300,10 +364,18 @@ fn stats_json(
         "rays": stats.total_rays(),
         "passes": stats.passes,
         "mrays_per_s": stats.total_rays() as f64 / stats.seconds.max(1e-9) / 1e6,
-        "max_rss_bytes": clustray::memory::peak_rss(),
+        "max_rss_bytes": peak_rss(),
         "depths": depths,
     });
     serde_json::to_string_pretty(&v).unwrap_or_default()
+}
+
+/// The process's peak resident set size (`VmHWM` in `/proc/self/status`), in bytes.
+pub fn peak_rss() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kb.checked_mul(1024)
 }
 
 /// `println!` that ignores a closed stdout (e.g. piped into `head`) instead of panicking.
@@ -319,11 +391,11 @@ fn print_summary(
     scene: &clustray::scene::Scene,
     s: &RenderSettings,
     stats: &RenderStats,
-    load_s: f64,
+    (load_s, build_s, quality): (f64, f64, BuildQuality),
 ) {
     let rays = stats.total_rays();
     outln!(
-        "rendered {} ({} triangles) {}x{} at {} spp, order {}, backend {}: {:.2} s, {} rays, {:.2} Mrays/s (scene load + build {:.2} s), traced in {} order",
+        "rendered {} ({} triangles) {}x{} at {} spp, order {}, backend {}: {:.2} s, {} rays, {:.2} Mrays/s (scene load + build {:.2} s), traced in {} order; load {:.2} s, build {:.2} s ({} quality)",
         a.scene.display(),
         scene.mesh.triangle_count(),
         s.width,
@@ -334,8 +406,11 @@ fn print_summary(
         stats.seconds,
         rays,
         rays as f64 / stats.seconds / 1e6,
+        load_s + build_s,
+        stats.order.as_str(),
         load_s,
-        stats.order.as_str()
+        build_s,
+        quality.as_str()
     );
     outln!("sky: {}", describe_sky(&scene.sky));
     outln!("depth       rays     shadow   clusters  mean  max   order ms  trace ms  shade ms");

@@ -247,10 +247,27 @@ impl KeyBuilder {
     /// Morton index of the origin cell holding `p` (clamped into the grid; NaN → cell 0).
     #[inline]
     pub fn origin_cell(&self, p: Vec3) -> u32 {
+        let [x, y, z] = self.origin_cell_coords(p);
+        morton3(x, y, z)
+    }
+
+    /// Grid coordinates of the origin cell holding `p` (clamped into the grid; NaN → 0).
+    #[inline]
+    pub fn origin_cell_coords(&self, p: Vec3) -> [u32; 3] {
         let c = (p - self.min) * self.inv_cell;
         // `as u32` saturates (negative → 0) and maps NaN to 0.
         let q = |x: f32| (x as u32).min(self.grid - 1);
-        morton3(q(c.x), q(c.y), q(c.z))
+        [q(c.x), q(c.y), q(c.z)]
+    }
+
+    /// Bits of the direction-cell part of [`KeyBuilder::key`].
+    pub fn dir_bits(&self) -> u32 {
+        self.dir_bits
+    }
+
+    /// Bits of the origin part of [`KeyBuilder::key`] (three per axis of the grid).
+    pub fn origin_bits(&self) -> u32 {
+        self.origin_bits
     }
 
     /// The packed key: origin Morton code in the high bits, direction cell in the low bits

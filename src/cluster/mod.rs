@@ -18,11 +18,12 @@
 //! the thread count.
 
 mod key;
+pub mod keys;
 mod order;
 mod radix;
 pub mod stream;
 
 pub use key::{ClusterParams, KeyBuilder};
-pub use order::{Cluster, Order, OrderStats, AUTO_MIN_RAYS, AUTO_MIN_TRIANGLES};
+pub use order::{Cluster, Order, OrderStats, UnknownOrder, AUTO_MIN_RAYS, AUTO_MIN_TRIANGLES};
 pub use radix::{radix_sort_by, radix_sort_pairs, radix_sort_u64};
 pub use stream::{split_clusters, StreamOrder};

@@ -9,7 +9,7 @@ use std::str::FromStr;
 /// let o: Order = "clustered".parse().unwrap();
 /// assert_eq!(o, Order::Clustered);
 /// assert_eq!(o.as_str(), "clustered");
-/// assert!("sideways".parse::<Order>().unwrap_err().contains("sideways"));
+/// assert_eq!("sideways".parse::<Order>().unwrap_err().name, "sideways");
 /// // Clustering pays only where the scene is large and so is the stream.
 /// assert_eq!(Order::Auto.resolve(36, 1 << 20), Order::Generation);
 /// assert_eq!(Order::Auto.resolve(4_000_000, 1 << 20), Order::Clustered);
@@ -33,17 +33,29 @@ pub const AUTO_MIN_TRIANGLES: usize = 2_000_000;
 /// ...whose streams hold at least this many rays.
 pub const AUTO_MIN_RAYS: usize = 1 << 18;
 
+/// An order name that is not one of the orders expected ([`Order`]'s or
+/// [`crate::bench::BenchOrder`]'s).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown order '{name}' (expected {expected})")]
+pub struct UnknownOrder {
+    /// The name given.
+    pub name: String,
+    /// The names accepted, as a phrase ("auto, generation, random or clustered").
+    pub expected: String,
+}
+
 impl FromStr for Order {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Order, String> {
+    type Err = UnknownOrder;
+    fn from_str(s: &str) -> Result<Order, UnknownOrder> {
         match s {
             "generation" => Ok(Order::Generation),
             "random" => Ok(Order::Random),
             "clustered" => Ok(Order::Clustered),
             "auto" => Ok(Order::Auto),
-            _ => Err(format!(
-                "unknown order '{s}' (expected auto, generation, random or clustered)"
-            )),
+            _ => Err(UnknownOrder {
+                name: s.to_string(),
+                expected: "auto, generation, random or clustered".to_string(),
+            }),
         }
     }
 }

@@ -12,10 +12,11 @@
 //!   cut into clusters at key changes ([`ClusterParams::max_cluster`] splits, `min_cluster`
 //!   merges Morton neighbours).
 //!
-//! Each record is read once and written once, into its bucket (the key's top 8 bits), and each
-//! bucket is then sorted on the rest of the key while it sits in cache: the paper's "reference
-//! to cluster" table becomes the records themselves, in cluster order. Cluster tasks read their
-//! rays in sequence, and the sort is stable, so the result does not depend on the thread count.
+//! Only compact (key, born index) pairs are sorted — the paper's "reference to cluster" table:
+//! one pass puts them into 256 buckets by the key's top 8 bits, each bucket is sorted on the rest
+//! of the key while it sits in cache, and then each record is copied once, from its born place
+//! into its slot. Cluster tasks read their rays in sequence, and the sort is stable, so the
+//! result does not depend on the thread count.
 
 use super::key::ClusterParams;
 use super::order::{Cluster, Order, OrderStats};
@@ -37,8 +38,6 @@ fn mix64(mut z: u64) -> u64 {
 /// 256 write streams stay within the TLB and the staging buffers within L1).
 const BUCKET_BITS: u32 = 8;
 const BUCKETS: usize = 1 << BUCKET_BITS;
-/// Bytes of records staged per bucket before they are written out together.
-const STAGE_BYTES: usize = 256;
 /// Live rays per chunk of the parallel bucket pass (at least).
 const MIN_CHUNK: usize = 1 << 13;
 
@@ -46,14 +45,16 @@ const MIN_CHUNK: usize = 1 << 13;
 /// clusters (work units) over the slots. Its buffers are kept between calls, so ordering every
 /// depth of every pass allocates nothing once they have grown.
 ///
-/// Ordering reads each live record once and writes it once, into its bucket (the top 8 bits of
-/// its key: for the clustered order, a coarse origin region), then sorts every bucket on the
-/// rest of the key where it is small enough to stay in cache. Cluster tasks then read their
-/// rays in sequence: nothing is gathered at random.
+/// Ordering sorts 8-byte (key, born index) pairs — into buckets by the top 8 bits of the key
+/// (for the clustered order, a coarse origin region), then each bucket on the rest of the key
+/// where it is small enough to stay in cache — and copies each live record once, into its slot.
+/// Cluster tasks then read their rays in sequence.
 #[derive(Clone, Debug, Default)]
 pub struct StreamOrder<T> {
     ordered: Vec<T>,
     keys: Vec<u32>,
+    /// (key, born index) pairs, sorted into slot order before the records move.
+    pairs: Vec<u64>,
     runs: Vec<u32>,
     clusters: Vec<Cluster>,
     stats: OrderStats,
@@ -85,6 +86,7 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
         StreamOrder {
             ordered: Vec::new(),
             keys: Vec::new(),
+            pairs: Vec::new(),
             runs: Vec::new(),
             clusters: Vec::new(),
             stats: OrderStats::default(),
@@ -141,6 +143,7 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
                 regions,
                 key_bits,
                 &key,
+                &mut self.pairs,
                 &mut self.ordered,
                 &mut self.keys,
             );
@@ -200,6 +203,79 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
         self.order(order, params, salt, kb.key_bits(), items, &keys, &regions);
     }
 
+    /// Orders all of `born` (born index = position) by `keys` (`key_bits` significant bits)
+    /// within consecutive windows of `window` rays, with no pass over the whole stream:
+    /// cache-sized local sorts, one task per window, each sorting its window stably and
+    /// cutting it into clusters of equal keys as the clustered order does. A ray never leaves
+    /// its window, so the windows can be sorted where they are produced (per thread).
+    pub fn order_local(
+        &mut self,
+        window: usize,
+        params: &ClusterParams,
+        key_bits: u32,
+        born: &[T],
+        keys: &[u32],
+    ) {
+        let n = born.len().min(keys.len());
+        let w = window.max(1);
+        let key_bits = key_bits.min(32);
+        resize_for_overwrite(&mut self.ordered, n, T::default());
+        resize_for_overwrite(&mut self.keys, n, 0);
+        self.clusters.clear();
+        let mask = if key_bits >= 32 {
+            u32::MAX
+        } else {
+            (1u32 << key_bits) - 1
+        };
+        let parts: Vec<(Vec<Cluster>, usize)> = self
+            .ordered
+            .par_chunks_mut(w)
+            .zip(self.keys.par_chunks_mut(w))
+            .enumerate()
+            .map(|(ci, (out, out_keys))| {
+                let base = ci * w;
+                let mut words: Vec<u64> = (0..out.len())
+                    .map(|i| ((keys[base + i] & mask) as u64) << 32 | i as u64)
+                    .collect();
+                radix_sort_u64(&mut words, &mut Vec::new(), 32, key_bits);
+                for ((r, k), w) in out.iter_mut().zip(out_keys.iter_mut()).zip(&words) {
+                    let i = base + *w as u32 as usize;
+                    *r = born[i];
+                    *k = keys[i] & mask;
+                }
+                let mut runs = Vec::new();
+                for (i, k) in out_keys.iter().enumerate() {
+                    if i == 0 || out_keys[i - 1] != *k {
+                        runs.push(i as u32);
+                    }
+                }
+                let mut clusters = Vec::new();
+                cut_clusters(&runs, out.len(), params, &mut clusters);
+                for c in &mut clusters {
+                    c.start += base as u32;
+                }
+                (clusters, runs.len())
+            })
+            .collect();
+        let mut distinct = 0;
+        for (c, runs) in parts {
+            self.clusters.extend(c);
+            distinct += runs;
+        }
+        self.runs.clear();
+        self.stats = OrderStats {
+            rays: n,
+            clusters: self.clusters.len(),
+            max_cluster: self
+                .clusters
+                .iter()
+                .map(|c| c.len as usize)
+                .max()
+                .unwrap_or(0),
+            distinct_keys: distinct,
+        };
+    }
+
     /// Number of slots (live records ordered).
     pub fn len(&self) -> usize {
         self.ordered.len()
@@ -238,13 +314,16 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
 }
 
 /// Moves the live records of `born` (with their keys) into `out` / `out_keys` sorted stably by
-/// the `key_bits` low bits of their key: one pass into 256 buckets by the top bits, then a sort
-/// of every bucket on the rest.
+/// the `key_bits` low bits of their key. Only compact (key, born index) pairs are sorted: one
+/// pass puts them into 256 buckets by the key's top bits, each bucket is then sorted on the rest
+/// of the key while it sits in cache, and each record is copied once, from its born place
+/// straight into its slot.
 fn bucket_pass<T, K>(
     born: &[T],
     regions: &[Cluster],
     key_bits: u32,
     key: &K,
+    pairs: &mut Vec<u64>,
     out: &mut [T],
     out_keys: &mut [u32],
 ) where
@@ -288,118 +367,70 @@ fn bucket_pass<T, K>(
             h
         })
         .collect();
-    // Destination segments: digit-major, chunk-minor (stable).
-    let mut segs: Vec<Vec<(&mut [T], &mut [u32])>> = (0..chunks.len())
+    // Destination segments of the pairs: digit-major, chunk-minor (stable).
+    resize_for_overwrite(pairs, n, 0);
+    let mut segs: Vec<Vec<&mut [u64]>> = (0..chunks.len())
         .map(|_| Vec::with_capacity(BUCKETS))
         .collect();
-    let (mut rest, mut rest_k): (&mut [T], &mut [u32]) = (out, out_keys);
+    let mut rest: &mut [u64] = pairs;
     let mut bucket_len = [0usize; BUCKETS];
     for d in 0..BUCKETS {
         for (c, h) in counts.iter().enumerate() {
             let len = h[d] as usize;
             bucket_len[d] += len;
-            let (a, ta) = std::mem::take(&mut rest).split_at_mut(len);
-            let (b, tb) = std::mem::take(&mut rest_k).split_at_mut(len);
-            segs[c].push((a, b));
-            rest = ta;
-            rest_k = tb;
+            let (a, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            segs[c].push(a);
+            rest = tail;
         }
     }
-    let stage_len = (STAGE_BYTES / std::mem::size_of::<T>().max(1)).clamp(1, 64);
     chunks
         .par_iter()
         .zip(segs.par_iter_mut())
-        .for_each(|(rs, segs)| scatter_staged(born, rs, segs, stage_len, key, &digit));
+        .for_each(|(rs, segs)| {
+            let mut fill = [0u32; BUCKETS];
+            for r in rs.iter() {
+                for i in r.start as usize..(r.start + r.len) as usize {
+                    let k = key(i);
+                    let d = digit(k);
+                    segs[d][fill[d] as usize] = (k as u64) << 32 | i as u64;
+                    fill[d] += 1;
+                }
+            }
+        });
     drop(segs);
-    // Sort each bucket on the key bits below its digit.
-    if shift == 0 {
-        return;
-    }
-    let low_mask = if shift >= 32 {
-        u32::MAX
-    } else {
-        (1u32 << shift) - 1
-    };
-    let mut buckets: Vec<(&mut [T], &mut [u32])> = Vec::with_capacity(BUCKETS);
-    let (mut rest, mut rest_k): (&mut [T], &mut [u32]) = (out, out_keys);
+    // Each bucket: sort its pairs on the key bits below its digit, then copy its records.
+    let mut buckets: Vec<(&mut [u64], &mut [T], &mut [u32])> = Vec::with_capacity(BUCKETS);
+    let (mut rest_p, mut rest, mut rest_k): (&mut [u64], &mut [T], &mut [u32]) =
+        (pairs, out, out_keys);
     for &len in &bucket_len {
+        let (p, tp) = std::mem::take(&mut rest_p).split_at_mut(len);
         let (a, ta) = std::mem::take(&mut rest).split_at_mut(len);
         let (b, tb) = std::mem::take(&mut rest_k).split_at_mut(len);
-        buckets.push((a, b));
+        buckets.push((p, a, b));
+        rest_p = tp;
         rest = ta;
         rest_k = tb;
     }
     buckets
         .into_par_iter()
-        .filter(|(r, _)| r.len() > 1)
-        .for_each(|(recs, ks)| {
-            let mut words: Vec<u64> = ks
-                .iter()
-                .enumerate()
-                .map(|(i, &k)| ((k & low_mask) as u64) << 32 | i as u64)
-                .collect();
-            let mut scratch = Vec::new();
-            radix_sort_u64(&mut words, &mut scratch, 32, shift);
-            let src_recs = recs.to_vec();
-            let src_keys = ks.to_vec();
-            for ((r, k), w) in recs.iter_mut().zip(ks.iter_mut()).zip(&words) {
-                let i = *w as u32 as usize;
-                *r = src_recs[i];
-                *k = src_keys[i];
-            }
-        });
-}
-
-/// Writes the live records of the regions `rs` (and their keys) into the front of their
-/// bucket's segment, in order, staging a few per bucket so each write covers whole cache lines.
-fn scatter_staged<T, K, D>(
-    born: &[T],
-    rs: &[Cluster],
-    segs: &mut [(&mut [T], &mut [u32])],
-    stage_len: usize,
-    key: &K,
-    digit: &D,
-) where
-    T: Copy + Default,
-    K: Fn(usize) -> u32,
-    D: Fn(u32) -> usize,
-{
-    let mut stage = vec![(T::default(), 0u32); segs.len() * stage_len];
-    let mut fill = vec![0u8; segs.len()];
-    let flush = |seg: &mut (&mut [T], &mut [u32]), items: &[(T, u32)]| {
-        let (recs, keys) = seg;
-        let (hr, tr) = std::mem::take(recs).split_at_mut(items.len());
-        let (hk, tk) = std::mem::take(keys).split_at_mut(items.len());
-        for ((r, k), &(t, kv)) in hr.iter_mut().zip(hk.iter_mut()).zip(items) {
-            *r = t;
-            *k = kv;
-        }
-        *recs = tr;
-        *keys = tk;
-    };
-    for r in rs {
-        let start = r.start as usize;
-        for (i, rec) in born[start..start + r.len as usize]
-            .iter()
-            .enumerate()
-            .map(|(j, rec)| (start + j, rec))
-        {
-            let k = key(i);
-            let d = digit(k);
-            let f = fill[d] as usize;
-            stage[d * stage_len + f] = (*rec, k);
-            if f + 1 == stage_len {
-                flush(&mut segs[d], &stage[d * stage_len..(d + 1) * stage_len]);
-                fill[d] = 0;
-            } else {
-                fill[d] = (f + 1) as u8;
-            }
-        }
-    }
-    for (d, seg) in segs.iter_mut().enumerate() {
-        let f = fill[d] as usize;
-        flush(seg, &stage[d * stage_len..d * stage_len + f]);
-    }
+        .filter(|(p, _, _)| !p.is_empty())
+        .for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(words, scratch): &mut (Vec<u64>, Vec<u64>), (p, recs, ks)| {
+                let sorted: &[u64] = if shift > 0 && p.len() > 1 {
+                    words.clear();
+                    words.extend_from_slice(p);
+                    radix_sort_u64(words, scratch, 32, shift);
+                    words
+                } else {
+                    p
+                };
+                for ((r, k), &w) in recs.iter_mut().zip(ks.iter_mut()).zip(sorted) {
+                    *r = born[w as u32 as usize];
+                    *k = (w >> 32) as u32;
+                }
+            },
+        );
 }
 
 /// Runs covering a born buffer of `n` rays without holes, in pieces a parallel key pass can
@@ -523,223 +554,4 @@ fn cut_clusters(runs: &[u32], n: usize, params: &ClusterParams, out: &mut Vec<Cl
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn is_permutation(perm: &[u32]) -> bool {
-        let mut seen = vec![false; perm.len()];
-        perm.iter().all(|&p| {
-            let ok = (p as usize) < seen.len() && !seen[p as usize];
-            if ok {
-                seen[p as usize] = true;
-            }
-            ok
-        })
-    }
-
-    fn test_rays(i: usize) -> (Vec3, Vec3) {
-        let f = i as f32;
-        (
-            Vec3::new((f * 0.37).fract(), (f * 0.71).fract(), 0.5),
-            Vec3::new((f * 1.3).sin(), (f * 0.7).cos(), 0.3),
-        )
-    }
-
-    /// Orders the indices `0..n` as rays `test_rays(i)`: the records come back as the slot
-    /// order's permutation.
-    fn order_indices(
-        order: Order,
-        params: &ClusterParams,
-        n: usize,
-        salt: u64,
-    ) -> StreamOrder<u32> {
-        let bounds = Aabb {
-            min: Vec3::ZERO,
-            max: Vec3::ONE,
-        };
-        let items: Vec<u32> = (0..n as u32).collect();
-        let mut o = StreamOrder::new();
-        o.order_all(order, params, &bounds, salt, &items, |&i| {
-            test_rays(i as usize)
-        });
-        o
-    }
-
-    #[test]
-    fn clusters_partition_the_stream() {
-        let n = 50_000;
-        let params = ClusterParams::default();
-        for order in Order::ALL {
-            let o = order_indices(order, &params, n, 3);
-            let mut next = 0u32;
-            for c in o.clusters() {
-                assert_eq!(c.start, next);
-                assert!(c.len > 0);
-                assert!(c.len <= params.max_cluster);
-                next += c.len;
-            }
-            assert_eq!(next as usize, n);
-            assert!(is_permutation(o.records()));
-        }
-    }
-
-    #[test]
-    fn clustered_slots_are_sorted_by_key_and_stable() {
-        let n = 30_000;
-        let bounds = Aabb {
-            min: Vec3::ZERO,
-            max: Vec3::ONE,
-        };
-        let params = ClusterParams::default();
-        let kb = KeyBuilder::new(&params, &bounds, n);
-        let o = order_indices(Order::Clustered, &params, n, 0);
-        let src = |slot: usize| o.records()[slot] as usize;
-        let key = |slot: usize| {
-            let (org, dir) = test_rays(src(slot));
-            kb.key(org, dir)
-        };
-        for s in 1..n {
-            assert!((key(s - 1), src(s - 1)) < (key(s), src(s)), "slot {s}");
-            assert_eq!(o.keys()[s], key(s));
-        }
-        // A cluster spans two keys only when it merges runs below the merge size.
-        for c in o.clusters() {
-            let first = key(c.start as usize);
-            let last = key((c.start + c.len - 1) as usize);
-            if first != last {
-                let run = (c.start..c.start + c.len)
-                    .filter(|&s| key(s as usize) == first)
-                    .count();
-                assert!(run < params.min_cluster as usize, "{c:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn random_order_is_a_stable_shuffle_independent_of_the_thread_count() {
-        let params = ClusterParams::default();
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap()
-            .install(|| order_indices(Order::Random, &params, 70_000, 5));
-        let two = rayon::ThreadPoolBuilder::new()
-            .num_threads(3)
-            .build()
-            .unwrap()
-            .install(|| order_indices(Order::Random, &params, 70_000, 5));
-        assert_eq!(one.records(), two.records());
-        assert_eq!(one.keys(), two.keys());
-        assert!(one.keys().windows(2).all(|w| w[0] <= w[1]));
-        // Far from the identity.
-        let in_place = one
-            .records()
-            .iter()
-            .enumerate()
-            .filter(|(i, &p)| *i == p as usize)
-            .count();
-        assert!(in_place < 100, "{in_place}");
-    }
-
-    #[test]
-    fn holes_in_the_born_buffer_are_skipped_in_every_order() {
-        // Three regions of a 30-slot born buffer with 4, 0 and 7 live rays at their starts.
-        let regions = [
-            Cluster { start: 0, len: 4 },
-            Cluster { start: 10, len: 0 },
-            Cluster { start: 20, len: 7 },
-        ];
-        let born: Vec<u32> = (0..30).collect();
-        let keys: Vec<u32> = (0..30u32).map(|i| (30 - i) % 5).collect();
-        let mut live: Vec<u32> = (0..4).chain(20..27).collect();
-        for order in Order::ALL {
-            let mut o = StreamOrder::new();
-            o.order(
-                order,
-                &ClusterParams::default(),
-                9,
-                3,
-                &born,
-                &keys,
-                &regions,
-            );
-            assert_eq!(o.len(), 11);
-            let mut got = o.records().to_vec();
-            if order == Order::Generation {
-                assert_eq!(got, live);
-            }
-            if order == Order::Clustered {
-                let ks: Vec<u32> = got.iter().map(|&b| keys[b as usize]).collect();
-                assert!(ks.windows(2).all(|w| w[0] <= w[1]), "{ks:?}");
-                assert_eq!(ks, o.keys());
-            }
-            got.sort_unstable();
-            live.sort_unstable();
-            assert_eq!(got, live, "{order:?}");
-        }
-    }
-
-    #[test]
-    fn merged_clusters_respect_the_maximum() {
-        // Found by the ray_order fuzz target: 9 rays along +x and 9 along -x with
-        // min = max = 10 were merged into one cluster of 18.
-        let params = ClusterParams {
-            min_cluster: 10,
-            max_cluster: 10,
-            ..ClusterParams::default()
-        };
-        let items: Vec<u32> = (0..18).collect();
-        let mut o = StreamOrder::new();
-        o.order_all(Order::Clustered, &params, &Aabb::EMPTY, 0, &items, |&i| {
-            (Vec3::ZERO, if i < 9 { Vec3::X } else { -Vec3::X })
-        });
-        assert!(
-            o.clusters().iter().all(|c| c.len <= 10),
-            "{:?}",
-            o.clusters()
-        );
-        assert_eq!(o.clusters().iter().map(|c| c.len).sum::<u32>(), 18);
-    }
-
-    #[test]
-    fn nan_rays_still_give_a_permutation() {
-        let items: Vec<u32> = (0..1000).collect();
-        let mut o = StreamOrder::new();
-        o.order_all(
-            Order::Clustered,
-            &ClusterParams::default(),
-            &Aabb::EMPTY,
-            0,
-            &items,
-            |&i| {
-                if i % 3 == 0 {
-                    (Vec3::NAN, Vec3::NAN)
-                } else {
-                    (Vec3::splat(i as f32), Vec3::new(1.0, f32::INFINITY, 0.0))
-                }
-            },
-        );
-        assert!(is_permutation(o.records()));
-    }
-
-    #[test]
-    fn reusing_an_order_gives_the_same_result_as_a_fresh_one() {
-        let p = ClusterParams::default();
-        let bounds = Aabb {
-            min: Vec3::ZERO,
-            max: Vec3::ONE,
-        };
-        let big: Vec<u32> = (0..40_000).collect();
-        let small: Vec<u32> = (0..7_000).collect();
-        let mut reused = StreamOrder::new();
-        reused.order_all(Order::Clustered, &p, &bounds, 1, &big, |&i| {
-            test_rays(i as usize)
-        });
-        reused.order_all(Order::Random, &p, &bounds, 1, &small, |&i| {
-            test_rays(i as usize)
-        });
-        let fresh = order_indices(Order::Random, &p, 7_000, 1);
-        assert_eq!(reused.records(), fresh.records());
-        assert_eq!(reused.clusters(), fresh.clusters());
-    }
-}
+mod tests;

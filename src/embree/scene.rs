@@ -1,8 +1,9 @@
 //! Embree scenes: triangle geometry from our own arrays, commit, and queries.
 
 use super::device::{Device, EmbreeError};
-use crate::ray::{Ray, RayHit};
+use crate::ray::{HitFilter, Ray, RayHit};
 use clustray_sys::embree as rtc;
+use std::sync::Arc;
 
 /// Embree's BVH build quality.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -100,6 +101,46 @@ unsafe impl Sync for RawScene {}
 pub struct SceneBuilder {
     device: Device,
     raw: RawScene,
+    filters: Vec<FilterBox>,
+}
+
+/// A hit filter behind a thin pointer (Embree's geometry user data); boxed so its address
+/// stays put while the scene that points to it lives.
+struct FilterSlot(Arc<dyn HitFilter>);
+type FilterBox = Box<FilterSlot>;
+
+/// Embree's intersection and occlusion filter: rejects the lanes whose hit the geometry's
+/// [`HitFilter`] rejects, by clearing their `valid` entry. Embree then goes on traversing as
+/// if that triangle were not hit there.
+unsafe extern "C" fn filter_hits(args: *const rtc::RTCFilterFunctionNArguments) {
+    // SAFETY: Embree passes a valid argument block for the duration of the call.
+    let Some(args) = (unsafe { args.as_ref() }) else {
+        return;
+    };
+    let n = args.N as usize;
+    if args.geometryUserPtr.is_null() || args.valid.is_null() || args.hit.is_null() || n == 0 {
+        return;
+    }
+    // SAFETY: the user pointer is the `FilterBox` set in `set_hit_filter`, kept alive by the
+    // scene (`Scene::_filters`) as long as Embree can call this.
+    let filter = unsafe { &(*(args.geometryUserPtr as *const FilterSlot)).0 };
+    // SAFETY: `valid` points to `N` ints (Embree's contract for filter functions).
+    let valid = unsafe { std::slice::from_raw_parts_mut(args.valid, n) };
+    // SAFETY: `hit` is an RTCHitN of width N: SoA arrays of N 4-byte values each, in the order
+    // Ng_x, Ng_y, Ng_z, u, v, primID, geomID, instID (rtcore_ray.h's RTCHitN_* accessors).
+    let lanes = unsafe { std::slice::from_raw_parts(args.hit as *const u32, 6 * n) };
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        for (i, ok) in valid.iter_mut().enumerate() {
+            if *ok == 0 {
+                continue;
+            }
+            let u = f32::from_bits(lanes[3 * n + i]);
+            let v = f32::from_bits(lanes[4 * n + i]);
+            if filter.rejects(lanes[5 * n + i], u, v) {
+                *ok = 0;
+            }
+        }
+    }));
 }
 
 impl SceneBuilder {
@@ -128,6 +169,7 @@ impl SceneBuilder {
         Ok(SceneBuilder {
             device: device.clone(),
             raw,
+            filters: Vec::new(),
         })
     }
 
@@ -201,6 +243,39 @@ impl SceneBuilder {
         result
     }
 
+    /// Makes Embree ask `filter` about every candidate hit on geometry `geom_id` (closest-hit
+    /// and occlusion queries alike, all query kinds): a rejected hit is skipped and the
+    /// traversal goes on.
+    pub fn set_hit_filter(
+        &mut self,
+        geom_id: u32,
+        filter: Arc<dyn HitFilter>,
+    ) -> Result<(), EmbreeError> {
+        // SAFETY: valid scene; an unknown id gives null and an error through the callback.
+        let geom = unsafe { rtc::rtcGetGeometry(self.raw.0, geom_id) };
+        self.device.check("rtcGetGeometry")?;
+        if geom.is_null() {
+            return Err(EmbreeError {
+                code: "RTC_ERROR_INVALID_ARGUMENT",
+                message: format!("no geometry {geom_id} to filter"),
+            });
+        }
+        let boxed: FilterBox = Box::new(FilterSlot(filter));
+        let ptr = &*boxed as *const FilterSlot as *mut std::ffi::c_void;
+        self.filters.push(boxed);
+        // SAFETY: `geom` is a valid geometry of this scene; `ptr` stays valid while the scene
+        // lives (the box moves into `Scene::filters`, which is dropped after the handle);
+        // `filter_hits` matches `RTCFilterFunctionN`. The geometry is committed again so the
+        // change takes effect at the scene's commit.
+        unsafe {
+            rtc::rtcSetGeometryUserData(geom, ptr);
+            rtc::rtcSetGeometryIntersectFilterFunction(geom, Some(filter_hits));
+            rtc::rtcSetGeometryOccludedFilterFunction(geom, Some(filter_hits));
+            rtc::rtcCommitGeometry(geom);
+        }
+        self.device.check("rtcSetGeometry*FilterFunction")
+    }
+
     /// Sets the build quality of the scene's acceleration structure after creation.
     pub fn set_build_quality(&mut self, quality: BuildQuality) -> Result<(), EmbreeError> {
         // SAFETY: valid scene; bad values are reported through the error callback.
@@ -215,6 +290,7 @@ impl SceneBuilder {
         self.device.check("rtcCommitScene")?;
         Ok(Scene {
             raw: self.raw,
+            _filters: self.filters,
             device: self.device,
         })
     }
@@ -222,8 +298,10 @@ impl SceneBuilder {
 
 /// A committed Embree scene. Queries take `&self` and are safe from many threads at once.
 pub struct Scene {
-    // Field order: the scene is released before the device.
+    // Field order: the scene is released before its filters and the device.
     raw: RawScene,
+    /// Hit filters the scene's geometry points to (only kept alive here).
+    _filters: Vec<FilterBox>,
     device: Device,
 }
 

@@ -1,5 +1,5 @@
 //! Image output (and EXR input): sRGB PNG through the `image` crate and multi-layer float32
-//! OpenEXR through the system OpenEXR 3.1 C API ([`crate::openexr`], the thin FFI layer).
+//! OpenEXR through the system OpenEXR 3.1 C API (the crate's thin `openexr` FFI layer).
 //!
 //! Every writer goes through [`atomic_write`]: the data is written to a temporary file
 //! `.NAME.tmp-PID` in the destination directory and renamed over `NAME` only once it is

@@ -20,7 +20,7 @@ use std::path::Path;
 mod read;
 mod write;
 
-pub use read::{read_exr, read_exr_rgba, RgbaImage};
+pub use read::{exr_has_channel, read_exr, read_exr_rgba, RgbaImage};
 pub use write::{write_exr, write_exr_with};
 
 /// Pixel data of one layer. Slices are row-major, top row first, `width * height` long.

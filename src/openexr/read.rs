@@ -61,6 +61,12 @@ pub fn read_exr_rgba(path: &Path) -> Result<RgbaImage, ImageError> {
     })
 }
 
+/// True if the first part of `path` has a channel named `name` (reads the header only).
+pub fn exr_has_channel(path: &Path, name: &str) -> Result<bool, ImageError> {
+    let img = read_exr_channels(path, &|_| false)?;
+    Ok(img.channel_names().contains(&name))
+}
+
 /// The channel names of `path` (first part), comma-separated, for messages; reads the
 /// header only.
 fn list_channel_names(path: &Path) -> Result<String, ImageError> {

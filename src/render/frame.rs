@@ -99,7 +99,7 @@ pub fn render_pixels(
     };
     let s = &resolved;
     let per_pass = s.paths_per_pass()?;
-    let lights = Lights::new(scene);
+    let lights = Lights::new(scene, s.sky.as_ref().unwrap_or(&scene.sky));
     let camera = Camera::new(&s.camera.unwrap_or(scene.camera), s.width, s.height);
     let tiles = TileOrder::new(s.width, s.height);
     let spp = s.spp as u64;

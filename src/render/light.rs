@@ -52,8 +52,9 @@ pub fn winding_normal(scene: &Scene, t: usize) -> Vec3 {
 }
 
 impl Lights {
-    /// Collects the emissive triangles of `scene`.
-    pub fn new(scene: &Scene) -> Lights {
+    /// Collects the emissive triangles of `scene`, lit from outside by `sky` (the scene's
+    /// own, or a render's override).
+    pub fn new(scene: &Scene, sky: &crate::sky::Sky) -> Lights {
         let tris = scene.emissive_triangles();
         let power: Vec<f32> = tris
             .iter()
@@ -88,9 +89,8 @@ impl Lights {
         // A constant sky without a sun is left to BSDF sampling, which finds its light along
         // the BSDF's own directions (for a Lambertian surface with no variance at all), while
         // sampling it uniformly would add noise; a map or a sun is sampled.
-        let sampled_sky = !scene.sky.is_black()
-            && (scene.sky.sun().is_some()
-                || matches!(scene.sky.background(), crate::sky::Background::Map(_)));
+        let sampled_sky = !sky.is_black()
+            && (sky.sun().is_some() || matches!(sky.background(), crate::sky::Background::Map(_)));
         let p_sky = match (tris.is_empty(), sampled_sky) {
             (_, false) => 0.0,
             (true, true) => 1.0,
@@ -100,7 +100,7 @@ impl Lights {
             tris,
             cdf,
             emitters,
-            sky: scene.sky.clone(),
+            sky: sky.clone(),
             p_sky,
         }
     }

@@ -4,6 +4,7 @@
 
 pub mod accum;
 pub mod bsdf;
+pub mod bump;
 pub mod camera;
 pub mod film;
 pub mod frame;

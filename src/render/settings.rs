@@ -32,6 +32,8 @@ pub struct RenderSettings {
     pub shadow_clusters: bool,
     /// The camera, when not the scene's.
     pub camera: Option<crate::scene::CameraDesc>,
+    /// The sky (background and sun), when not the scene's.
+    pub sky: Option<crate::sky::Sky>,
 }
 
 impl Default for RenderSettings {
@@ -48,6 +50,7 @@ impl Default for RenderSettings {
             max_paths: 1 << 20,
             shadow_clusters: true,
             camera: None,
+            sky: None,
         }
     }
 }

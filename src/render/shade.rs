@@ -15,7 +15,7 @@ use super::sampler::PathRng;
 use super::tiles::TileOrder;
 use crate::ray::RayHit;
 use crate::scene::{Material, MaterialKind, Scene};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 /// The surface point a closest-hit query found, with its frame.
 #[derive(Clone, Copy, Debug)]
@@ -34,10 +34,13 @@ pub struct SurfaceHit {
     pub outside: bool,
     /// Geometric normal turned to `wo`'s side.
     pub ng: Vec3,
-    /// Shading normal (interpolated vertex normals, else `n_wind`) turned to `ng`'s side.
+    /// Shading normal (interpolated vertex normals, else `n_wind`) turned to `ng`'s side, then
+    /// perturbed by the material's bump or normal map ([`super::bump`]).
     pub ns: Vec3,
     /// Distance from the ray origin to `p`.
     pub distance: f32,
+    /// Texture coordinates (interpolated `vt`; (0, 0) where the mesh has none).
+    pub uv: Vec2,
 }
 
 impl SurfaceHit {
@@ -66,7 +69,11 @@ impl SurfaceHit {
         if ns.dot(ng) < 0.0 {
             ns = -ns;
         }
+        let uv = scene.mesh.uv(t, u, v).unwrap_or(Vec2::ZERO);
+        let textures = &scene.materials[material as usize].textures;
+        let ns = super::bump::perturb(&scene.mesh, t, textures, uv, ns, ng);
         Some(SurfaceHit {
+            uv,
             triangle: t,
             material,
             p,
@@ -229,7 +236,15 @@ pub fn shade(
         }
         return (None, None);
     };
-    let mat = h.material(scene);
+    // Textured colours replace the constants at this point (an unnamed, texture-less copy).
+    let textured;
+    let mat = match h.material(scene) {
+        m if m.has_color_textures() => {
+            textured = m.at_uv(h.uv);
+            &textured
+        }
+        m => m,
+    };
     // Emission, one-sided along the winding normal.
     if h.outside && mat.emission.max_element() > 0.0 {
         let w = if depth == 0 || st.prev_pdf == 0.0 {

@@ -1,7 +1,8 @@
-//! Wavefront OBJ + MTL loading with tobj, merged into one [`Mesh`].
+//! Wavefront OBJ + MTL loading into one [`Mesh`], its materials and their textures.
 //!
-//! The text is checked line by line first (`obj_check.rs`), so errors name
-//! `file:line` and the offending token, and tobj only ever sees well-formed input.
+//! The OBJ is parsed in parallel by `obj/` (errors name `file:line` and the offending
+//! token), its material libraries by `obj/mtl.rs`, and each texture file they name is decoded
+//! once ([`Texture`], shared by every material using it).
 //!
 //! Policy (strict by default, [`LoadOptions::lenient`] to forgive):
 //! - **errors** (strict) / **skipped with a warning** (lenient): bad numbers (`1.0e`,
@@ -12,27 +13,30 @@
 //! - **errors always**: UTF-16/UTF-32 text, no triangles at all (empty file, only lines or
 //!   points, all faces degenerate), a scene too large for the memory available;
 //! - **warnings always**: missing or unreadable MTL (default grey), unknown `usemtl` names,
-//!   MTL lines with typos (only that line is dropped), unsupported OBJ/MTL statements (once
-//!   per statement kind), non-UTF-8 bytes (read as Latin-1), lines and points (ignored),
-//!   faces with fewer than three vertices, degenerate (zero-area) triangles (dropped),
-//!   negative emission (clamped), no light in the scene.
+//!   MTL lines with typos (only that line is dropped), unsupported OBJ/MTL statements and
+//!   texture options (once per kind), missing or unreadable textures (once per file: the
+//!   materials keep their constants), non-UTF-8 bytes (read as Latin-1), faces with fewer
+//!   than three vertices, degenerate (zero-area) triangles
+//!   (dropped), negative emission (clamped), no light in the scene.
 //!
 //! Polygons with more than three vertices are triangulated correctly, concave ones by ear
-//! clipping. Negative (relative) indices are supported.
+//! clipping. Negative (relative) indices are supported. `usemtl` names are looked up in all
+//! the file's material libraries, wherever its `mtllib` lines are.
 
-// Declared here rather than in `scene/mod.rs`: the line checks are a private part of loading.
-#[path = "obj_check.rs"]
-mod obj_check;
-
-use super::{CameraDesc, Material, Mesh, Scene, Sidecar, SidecarError};
+use super::obj::chunk::NO_MATERIAL;
+use super::obj::mtl::{parse_mtl, MapSlot, MapStatement, MtlFile, MtlMaterial};
+use super::obj::{parse_obj, ObjParse};
+use super::texture::{MaterialTextures, Texture, TextureMap};
+use super::{CameraDesc, Material, Scene, Sidecar, SidecarError, Warning, WarningKind};
 use crate::sky::{Sky, SkyError};
 use glam::Vec3;
-use obj_check::ObjCheck;
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-/// Memory budget per triangle used to refuse scenes too large for the machine: mesh, tobj's
-/// intermediate buffers, BVH and per-triangle tables together.
+/// Memory budget per triangle used to refuse scenes too large for the machine: mesh, the
+/// parser's intermediate buffers, BVH and per-triangle tables together.
 pub const BYTES_PER_TRIANGLE: u64 = 200;
 
 /// Options for [`load_obj`].
@@ -168,45 +172,261 @@ fn mtllib_files(dir: &Path, arg: &str) -> Vec<PathBuf> {
     }
 }
 
-/// Reads and cleans the material libraries; returns cleaned MTL text per `mtllib` argument.
+/// Reads and parses the material libraries named by `mtllib` lines, each file once, in order.
 fn load_mtllibs(
     obj: &Path,
-    check: &ObjCheck,
-    warnings: &mut Vec<String>,
-) -> HashMap<String, String> {
+    mtllibs: &[(String, usize)],
+    warnings: &mut Vec<Warning>,
+) -> Vec<(PathBuf, MtlFile)> {
     let dir = obj.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mut texts: HashMap<String, String> = HashMap::new();
-    for (arg, line) in &check.mtllibs {
-        if texts.contains_key(arg) {
+    let mut args_seen: Vec<&str> = Vec::new();
+    let mut out: Vec<(PathBuf, MtlFile)> = Vec::new();
+    for (arg, line) in mtllibs {
+        if args_seen.contains(&arg.as_str()) {
             continue;
         }
-        let mut text = String::new();
+        args_seen.push(arg);
         for file in mtllib_files(&dir, arg) {
+            if out.iter().any(|(f, _)| *f == file) {
+                continue;
+            }
             match read_material_library(&file) {
-                Err(e) => warnings.push(format!(
-                    "{}: cannot read material library ({e}; mtllib at {}:{line}); its materials are default grey",
-                    file.display(),
-                    obj.display()
+                Err(e) => warnings.push(Warning::new(
+                    WarningKind::MissingMaterialLibrary,
+                    &file,
+                    None,
+                    format!(
+                        "cannot read material library ({e}; mtllib at {}:{line}); its materials are default grey",
+                        obj.display()
+                    ),
                 )),
-                Ok(bytes) => match obj_check::clean_mtl(&file, &bytes) {
-                    Err(msg) => warnings.push(format!(
-                        "{msg}; material library ignored, its materials are default grey"
-                    )),
-                    Ok(c) => {
-                        warnings.extend(c.warnings);
-                        text.push_str(&c.text);
-                        text.push('\n');
+                Ok(bytes) => match parse_mtl(&file, &bytes) {
+                    Err(e) => {
+                        let why = match e {
+                            SceneError::Encoding { message, .. } => message,
+                            e => e.to_string(),
+                        };
+                        warnings.push(Warning::new(
+                            WarningKind::MaterialLibraryNotText,
+                            &file,
+                            None,
+                            format!(
+                                "{why}; material library ignored, its materials are default grey"
+                            ),
+                        ));
+                    }
+                    Ok(m) => {
+                        warnings.extend(m.warnings.iter().cloned());
+                        out.push((file, m));
                     }
                 },
             }
         }
-        texts.insert(arg.clone(), text);
     }
-    texts
+    out
 }
 
-/// Loads an OBJ (and its MTL and optional sidecar) into a [`Scene`]; see the module docs for
-/// what is an error and what a warning. Warnings go to [`Scene::warnings`].
+/// Where a texture named in an MTL is looked for: relative to the MTL's directory (absolute
+/// names stay absolute), then with `\` read as `/`, then its base name beside the MTL.
+fn texture_path(mtl_dir: &Path, file: &str) -> PathBuf {
+    let first = mtl_dir.join(file);
+    let slashed = file.replace('\\', "/");
+    let mut candidates = vec![first.clone(), mtl_dir.join(&slashed)];
+    if let Some(base) = Path::new(&slashed).file_name() {
+        candidates.push(mtl_dir.join(base));
+    }
+    candidates
+        .into_iter()
+        .find(|p| p.is_file())
+        .unwrap_or(first)
+}
+
+/// Largest texture file read.
+const MAX_TEXTURE_BYTES: u64 = 1 << 30;
+
+/// Decodes one texture file: only regular files of at most [`MAX_TEXTURE_BYTES`].
+fn open_texture(path: &Path) -> Result<Texture, String> {
+    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err("not a regular file".to_string());
+    }
+    if meta.len() > MAX_TEXTURE_BYTES {
+        return Err(format!(
+            "{} bytes, more than the {MAX_TEXTURE_BYTES}-byte limit",
+            meta.len()
+        ));
+    }
+    Texture::open(path).map_err(|e| e.to_string())
+}
+
+/// One use of a texture file: material, statement, the MTL it is in.
+struct TextureUse<'a> {
+    material: usize,
+    statement: &'a MapStatement,
+    mtl: &'a Path,
+}
+
+/// Decodes every texture the materials name (each file once, in parallel) and gives each
+/// material its maps. A file that cannot be used gets one warning (naming the first material
+/// using it); its materials keep their constants.
+fn load_textures(
+    libs: &[(PathBuf, MtlFile)],
+    materials: &[&MtlMaterial],
+    warnings: &mut Vec<Warning>,
+) -> Vec<MaterialTextures> {
+    let mut uses: Vec<(PathBuf, Vec<TextureUse>)> = Vec::new();
+    let mut by_key: HashMap<PathBuf, usize> = HashMap::new();
+    let mut mi = 0usize;
+    for (mtl, lib) in libs {
+        let dir = mtl.parent().map(Path::to_path_buf).unwrap_or_default();
+        for m in &lib.materials {
+            for st in &m.maps {
+                let path = texture_path(&dir, &st.file);
+                let key = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+                let k = *by_key.entry(key).or_insert_with(|| {
+                    uses.push((path, Vec::new()));
+                    uses.len() - 1
+                });
+                uses[k].1.push(TextureUse {
+                    material: mi,
+                    statement: st,
+                    mtl,
+                });
+            }
+            mi += 1;
+        }
+    }
+    let decoded: Vec<Result<Arc<Texture>, String>> = uses
+        .par_iter()
+        .map(|(path, _)| open_texture(path).map(Arc::new))
+        .collect();
+    let mut out = vec![MaterialTextures::default(); materials.len()];
+    for ((path, users), tex) in uses.iter().zip(decoded) {
+        match tex {
+            Err(e) => {
+                let u = &users[0];
+                let more = users.len() - 1;
+                warnings.push(Warning::new(
+                    WarningKind::MissingTexture,
+                    u.mtl,
+                    Some(u.statement.line),
+                    format!(
+                    "cannot use texture '{}' ({e}) for {} of material '{}'{}; the material {}",
+                    path.display(),
+                    u.statement.keyword,
+                    materials[u.material].name,
+                    if more > 0 {
+                        format!(" (and {more} more use{} of it, whose materials fall back the same way)", if more == 1 { "" } else { "s" })
+                    } else {
+                        String::new()
+                    },
+                    u.statement.slot.fallback(),
+                )));
+            }
+            Ok(t) => {
+                for u in users {
+                    let o = u.statement.options;
+                    let tm = &mut out[u.material];
+                    let t = t.clone();
+                    match u.statement.slot {
+                        MapSlot::Diffuse => tm.diffuse = Some(TextureMap::color_map(t, o)),
+                        MapSlot::Specular => tm.specular = Some(TextureMap::color_map(t, o)),
+                        MapSlot::Alpha => tm.alpha = Some(TextureMap::alpha_map(t, o)),
+                        MapSlot::Bump => tm.bump = Some(TextureMap::bump_map(t, o)),
+                        MapSlot::Normal => tm.normal = Some(TextureMap::normal_map(t, o)),
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Maps MTL statements and the textures that could be read to a [`Material`].
+fn convert_material(m: &MtlMaterial, textures: MaterialTextures) -> Material {
+    let dissolve = m.d.or(m.tr.map(|t| 1.0 - t)).unwrap_or(1.0);
+    let kd = m.kd.unwrap_or(Vec3::splat(0.5));
+    // A diffuse texture replaces Kd: `Kd 0` beside one does not make a mirror.
+    let kd_kind = if textures.diffuse.is_some() {
+        Vec3::ONE
+    } else {
+        kd
+    };
+    let mut mat = Material::from_mtl(
+        &m.name,
+        kd_kind,
+        m.ks.unwrap_or(Vec3::ZERO),
+        m.ns.unwrap_or(1.0),
+        m.ke.unwrap_or(Vec3::ZERO),
+        m.ni.unwrap_or(1.5),
+        dissolve,
+        m.illum,
+        m.tf,
+    );
+    mat.diffuse = kd.clamp(Vec3::ZERO, Vec3::ONE);
+    mat.textures = textures;
+    mat
+}
+
+/// The materials of the libraries (in order) plus the default grey at the end, and each
+/// `usemtl` name's material (the last definition of a name counts; unknown names get the
+/// default, with a warning).
+fn build_materials(
+    obj_path: &Path,
+    obj: &ObjParse,
+    libs: &[(PathBuf, MtlFile)],
+    warnings: &mut Vec<Warning>,
+) -> (Vec<Material>, Vec<u32>) {
+    let all: Vec<&MtlMaterial> = libs.iter().flat_map(|(_, l)| &l.materials).collect();
+    let textures = load_textures(libs, &all, warnings);
+    let mut mats: Vec<Material> = all
+        .iter()
+        .zip(textures)
+        .map(|(m, t)| convert_material(m, t))
+        .collect();
+    let default_id = mats.len() as u32;
+    mats.push(Material::default_grey());
+    let by_name: HashMap<&str, u32> = all
+        .iter()
+        .enumerate()
+        .map(|(i, m)| (m.name.as_str(), i as u32))
+        .collect();
+    let ids = obj
+        .materials
+        .iter()
+        .map(|(name, line)| match by_name.get(name.as_str()) {
+            Some(&i) => i,
+            None => {
+                warnings.push(Warning::new(
+                    WarningKind::UnknownMaterial,
+                    obj_path,
+                    Some(*line),
+                    format!(
+                        "usemtl '{name}': no such material in the material libraries; its faces are default grey"
+                    ),
+                ));
+                default_id
+            }
+        })
+        .collect();
+    (mats, ids)
+}
+
+/// True if some triangle of non-zero area emits (what [`Scene::emissive_triangles`] finds).
+fn has_emitter(scene: &Scene) -> bool {
+    let emits: Vec<bool> = scene
+        .materials
+        .iter()
+        .map(|m| m.emission.max_element() > 0.0)
+        .collect();
+    let m = &scene.mesh;
+    (0..m.triangle_count())
+        .into_par_iter()
+        .any(|t| emits[m.material_ids[t] as usize] && m.triangle_area(t) > 0.0)
+}
+
+/// Loads an OBJ (and its MTL, textures and optional sidecar) into a [`Scene`]; see the module
+/// docs for what is an error and what a warning. Warnings go to [`Scene::warnings`].
 pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     let io = |source| SceneError::Io {
         path: path.to_path_buf(),
@@ -219,7 +439,7 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             "is a directory",
         )));
     }
-    // The text, its cleaned copy and tobj's buffers must fit.
+    // The text and the parser's buffers must fit.
     if let Some(avail) = crate::memory::mem_available() {
         if meta.len().saturating_mul(4) > avail {
             return Err(SceneError::TooLarge {
@@ -236,118 +456,65 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     }
     let bytes = std::fs::read(path).map_err(io)?;
     let limit = triangle_limit(opts);
-    let check = obj_check::check_obj(path, &bytes, opts.lenient, limit)?;
+    let obj = parse_obj(path, &bytes, opts.lenient, limit)?;
     drop(bytes);
-    let mut warnings = check.warnings.clone();
-    let mtl_texts = load_mtllibs(path, &check, &mut warnings);
-
-    let tobj_opts = tobj::LoadOptions {
-        single_index: true,
-        triangulate: true,
-        ignore_points: true,
-        ignore_lines: true,
+    let mut warnings = obj.warnings.clone();
+    let libs = load_mtllibs(path, &obj.mtllibs, &mut warnings);
+    let (mats, name_to_mat) = build_materials(path, &obj, &libs, &mut warnings);
+    let default_id = mats.len() as u32 - 1;
+    let material_of = |name: u32| {
+        if name == NO_MATERIAL {
+            default_id
+        } else {
+            name_to_mat[name as usize]
+        }
     };
-    let mtl_loader = |mtl: &Path| match mtl_texts.get(mtl.to_string_lossy().as_ref()) {
-        Some(text) => tobj::load_mtl_buf(&mut text.as_bytes()),
-        None => Err(tobj::LoadError::OpenFileFailed),
-    };
-    let (models, materials) =
-        tobj::load_obj_buf(&mut check.cleaned.as_bytes(), &tobj_opts, mtl_loader).map_err(|e| {
-            SceneError::Parse {
-                path: path.to_path_buf(),
-                line: None,
-                message: format!("{e} (tobj; not caught by the line checks, please report)"),
-            }
-        })?;
-    let tmats = materials.unwrap_or_default();
 
-    let mut mats: Vec<Material> = tmats.iter().map(convert_material).collect();
-    let default_id = mats.len() as u32;
-    mats.push(Material::default_grey());
-    for (name, line) in &check.usemtl {
-        if name != "(none)" && !tmats.iter().any(|m| &m.name == name) {
-            warnings.push(format!(
-                "{}:{line}: usemtl '{name}': no such material in the material libraries; its faces are default grey",
-                path.display()
-            ));
-        }
-    }
-
-    let mut mesh = Mesh::default();
-    let any_normals = models.iter().any(|m| !m.mesh.normals.is_empty());
-    let mut normals: Vec<[f32; 3]> = Vec::new();
-    let mut degenerate = 0usize;
-    let mut degenerate_emissive = 0usize;
-    let mut huge_area = 0usize;
-    for model in &models {
-        let m = &model.mesh;
-        let base = mesh.positions.len() as u32;
-        let nverts = m.positions.len() / 3;
-        mesh.positions
-            .extend(m.positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]));
-        if any_normals {
-            if m.normals.len() == m.positions.len() {
-                normals.extend(m.normals.chunks_exact(3).map(|n| [n[0], n[1], n[2]]));
-            } else {
-                // No normals for this model: zero normals make shading fall back to the
-                // geometric normal.
-                normals.extend(std::iter::repeat_n([0.0; 3], nverts));
-            }
-        }
-        let mat = match m.material_id {
-            Some(id) if id < tmats.len() => id as u32,
-            _ => default_id,
-        };
-        let emissive = mats
-            .get(mat as usize)
-            .is_some_and(|m| m.emission.max_element() > 0.0);
-        for tri in m.indices.chunks_exact(3) {
-            if tri.iter().any(|&i| i as usize >= nverts) {
-                return Err(SceneError::Parse {
-                    path: path.to_path_buf(),
-                    line: None,
-                    message: format!("face index out of range in object '{}'", model.name),
-                });
-            }
-            let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| {
-                let k = 3 * i as usize;
-                Vec3::new(m.positions[k], m.positions[k + 1], m.positions[k + 2])
-            });
-            // The same formula as `Mesh::triangle_area`.
-            let area = 0.5 * (b - a).cross(c - a).length();
-            if area == 0.0 || area.is_nan() {
-                degenerate += 1;
-                degenerate_emissive += usize::from(emissive);
-                continue;
-            }
-            huge_area += usize::from(area.is_infinite());
-            mesh.indices
-                .push([tri[0] + base, tri[1] + base, tri[2] + base]);
-            mesh.material_ids.push(mat);
-        }
-    }
-    if any_normals {
-        mesh.normals = Some(normals);
-    }
-    // Degenerate triangles were reported with their lines by the line checks; add what only
-    // the materials tell.
+    let degenerate_emissive: u64 = obj
+        .degenerate
+        .iter()
+        .filter(|(name, _)| mats[material_of(*name) as usize].emission.max_element() > 0.0)
+        .map(|(_, n)| n)
+        .sum();
+    let degenerate = obj.degenerate_total();
+    // Degenerate triangles were reported with their lines by the parser; add what only the
+    // materials tell.
     if degenerate_emissive > 0 {
-        warnings.push(format!(
-            "{}: {degenerate_emissive} emissive triangle{} of zero area dropped (zero-area emitters emit nothing)",
-            path.display(),
-            if degenerate_emissive == 1 { "" } else { "s" },
+        warnings.push(Warning::new(
+            WarningKind::DegenerateEmitter,
+            path,
+            None,
+            format!(
+                "{degenerate_emissive} emissive triangle{} of zero area dropped (zero-area emitters emit nothing)",
+                if degenerate_emissive == 1 { "" } else { "s" },
+            ),
         ));
     }
-    if huge_area > 0 {
-        warnings.push(format!(
-            "{}: {huge_area} triangle(s) too large for their area to be represented in f32; light sampling on them fails",
-            path.display()
+    if obj.huge_area > 0 {
+        warnings.push(Warning::new(
+            WarningKind::HugeTriangle,
+            path,
+            None,
+            format!(
+                "{} triangle(s) too large for their area to be represented in f32; light sampling on them fails",
+                obj.huge_area
+            ),
         ));
     }
+    let ObjParse {
+        mut mesh,
+        lines_points,
+        faces_skipped,
+        first_problem,
+        ..
+    } = obj;
+    mesh.material_ids
+        .par_iter_mut()
+        .for_each(|m| *m = material_of(*m));
     if let Some(i) = mesh
         .positions
-        .iter()
-        .position(|p| p.iter().any(|x| !x.is_finite()))
+        .par_iter()
+        .position_first(|p| p.iter().any(|x| !x.is_finite()))
     {
         return Err(SceneError::Parse {
             path: path.to_path_buf(),
@@ -358,17 +525,16 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     if mesh.indices.is_empty() {
         let reason = if degenerate > 0 {
             format!("all {degenerate} triangles are degenerate (zero area)")
-        } else if check.lines_points > 0 {
-            format!("only lines and points ({}), no faces", check.lines_points)
-        } else if check.faces_skipped > 0 || check.first_problem.is_some() {
-            let first = match &check.first_problem {
+        } else if lines_points > 0 {
+            format!("only lines and points ({lines_points}), no faces")
+        } else if faces_skipped > 0 || first_problem.is_some() {
+            let first = match &first_problem {
                 Some((line, msg)) => format!("; first problem: line {line}: {msg}"),
                 None => String::new(),
             };
             format!(
-                "every face was skipped as bad ({} face{}){first}",
-                check.faces_skipped,
-                if check.faces_skipped == 1 { "" } else { "s" }
+                "every face was skipped as bad ({faces_skipped} face{}){first}",
+                if faces_skipped == 1 { "" } else { "s" }
             )
         } else {
             "the file has no faces".to_string()
@@ -418,52 +584,13 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
         sky: sky.unwrap_or_default(),
         warnings,
     };
-    if scene.sky.is_black() && scene.emissive_triangles().is_empty() {
-        scene.warnings.push(format!(
-            "{}: no light: no emissive triangle (Ke > 0, non-zero area) and a black sky (no environment, envmap or sun); the image will be black",
-            path.display()
+    if scene.sky.is_black() && !has_emitter(&scene) {
+        scene.warnings.push(Warning::new(
+            WarningKind::NoLight,
+            path,
+            None,
+            "no light: no emissive triangle (Ke > 0, non-zero area) and a black sky (no environment, envmap or sun); the image will be black",
         ));
     }
     Ok(scene)
-}
-
-fn parse_vec3(s: &str) -> Option<Vec3> {
-    let v: Vec<f32> = s
-        .split_whitespace()
-        .map(str::parse::<f32>)
-        .collect::<Result<_, _>>()
-        .ok()?;
-    match v.as_slice() {
-        [x, y, z] => Some(Vec3::new(*x, *y, *z)),
-        [x] => Some(Vec3::splat(*x)),
-        _ => None,
-    }
-}
-
-/// Maps a tobj material (already cleaned by [`obj_check::clean_mtl`], which warned about
-/// unsupported statements and bad values) to a [`Material`].
-fn convert_material(m: &tobj::Material) -> Material {
-    let v3 = |a: Option<[f32; 3]>| a.map(Vec3::from);
-    let tf = m.unknown_param.get("Tf").and_then(|v| parse_vec3(v));
-    let ke = v3(m.emissive);
-    let dissolve = m
-        .dissolve
-        .or_else(|| {
-            m.unknown_param
-                .get("Tr")
-                .and_then(|t| t.trim().parse::<f32>().ok())
-                .map(|t| 1.0 - t)
-        })
-        .unwrap_or(1.0);
-    Material::from_mtl(
-        &m.name,
-        v3(m.diffuse).unwrap_or(Vec3::splat(0.5)),
-        v3(m.specular).unwrap_or(Vec3::ZERO),
-        m.shininess.unwrap_or(1.0),
-        ke.unwrap_or(Vec3::ZERO),
-        m.optical_density.unwrap_or(1.5),
-        dissolve,
-        m.illumination_model,
-        tf,
-    )
 }

@@ -9,8 +9,18 @@
 //!
 //! `Ke` adds emission to any of them (emitters are one-sided, along the geometric normal's
 //! side facing the incoming ray).
+//!
+//! Texture maps ([`MaterialTextures`]) *replace* the constant they stand for where they are
+//! used: `map_Kd` replaces `Kd`, `map_Ks` replaces `Ks`, `map_d` replaces `d`. That is what
+//! Blender's OBJ importer does (the image is linked to the Base Color socket, whose constant
+//! `Kd` is then unused; its exporter writes no `Kd` beside a `map_Kd`) and how Mitsuba's
+//! `reflectance` works (a constant or a texture). The MTL spec multiplies `Kd` by `map_Kd`,
+//! but exporters write `Kd 0.8` or `Kd 1` next to textures meant as the colour, so a product
+//! would darken them. The constants stay in the material: they are what is used when the
+//! texture could not be read, and they still choose the scattering model.
 
-use glam::Vec3;
+use super::texture::MaterialTextures;
+use glam::{Vec2, Vec3};
 
 /// Which scattering model a material uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -44,6 +54,8 @@ pub struct Material {
     pub ior: f32,
     /// Transmission filter `Tf` (dielectrics; white when absent).
     pub transmission: Vec3,
+    /// Texture maps (shared images: cloning a material is cheap).
+    pub textures: MaterialTextures,
 }
 
 impl Material {
@@ -63,6 +75,7 @@ impl Material {
             emission: Vec3::ZERO,
             ior: 1.5,
             transmission: Vec3::ONE,
+            textures: MaterialTextures::default(),
         }
     }
 
@@ -99,11 +112,86 @@ impl Material {
             emission: ke.max(Vec3::ZERO),
             ior: if ni > 0.0 { ni } else { 1.5 },
             transmission: tf.map(clamp01).unwrap_or(Vec3::ONE),
+            textures: MaterialTextures::default(),
+        }
+    }
+
+    /// True if a colour texture (`map_Kd`, `map_Ks`) varies this material over the surface.
+    #[inline]
+    pub fn has_color_textures(&self) -> bool {
+        self.textures.diffuse.is_some() || self.textures.specular.is_some()
+    }
+
+    /// This material's scattering parameters at texture coordinates `uv`: `map_Kd` and
+    /// `map_Ks` (linear RGB, clamped to [0, 1]) replace `Kd` and `Ks`. The copy has no name
+    /// and no textures, so it costs no allocation; shading uses it in place of `self`.
+    pub fn at_uv(&self, uv: Vec2) -> Material {
+        let clamp01 = |v: Vec3| v.clamp(Vec3::ZERO, Vec3::ONE);
+        let lookup = |m: &Option<super::TextureMap>, constant: Vec3| match m {
+            Some(map) => clamp01(map.sample(uv).truncate()),
+            None => constant,
+        };
+        Material {
+            name: String::new(),
+            kind: self.kind,
+            diffuse: lookup(&self.textures.diffuse, self.diffuse),
+            specular: lookup(&self.textures.specular, self.specular),
+            shininess: self.shininess,
+            emission: self.emission,
+            ior: self.ior,
+            transmission: self.transmission,
+            textures: MaterialTextures::default(),
         }
     }
 
     /// True for mirror and dielectric materials (delta BSDFs, no next-event estimation).
     pub fn is_specular(&self) -> bool {
         matches!(self.kind, MaterialKind::Mirror | MaterialKind::Dielectric)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::texture::{srgb_to_linear, MapOptions, TextureMap};
+    use crate::scene::Texture;
+    use std::sync::Arc;
+
+    #[test]
+    fn colour_maps_replace_kd_and_ks_and_leave_the_rest() {
+        let tex = |c: [u8; 4]| Arc::new(Texture::from_rgba8(1, 1, vec![c]).expect("texture"));
+        let mut m = Material::from_mtl(
+            "g",
+            Vec3::splat(0.8),
+            Vec3::splat(0.9),
+            50.0,
+            Vec3::ZERO,
+            1.5,
+            1.0,
+            None,
+            None,
+        );
+        assert_eq!(m.kind, MaterialKind::Glossy);
+        assert!(!m.has_color_textures());
+        assert_eq!(m.at_uv(Vec2::ZERO).diffuse, m.diffuse);
+        m.textures.specular = Some(TextureMap::color_map(
+            tex([255, 128, 0, 255]),
+            MapOptions::default(),
+        ));
+        assert!(m.has_color_textures());
+        let at = m.at_uv(Vec2::new(0.3, 0.7));
+        assert_eq!(at.diffuse, Vec3::splat(0.8));
+        let want = Vec3::new(1.0, srgb_to_linear(128.0 / 255.0), 0.0);
+        assert!(
+            (at.specular - want).abs().max_element() < 1e-6,
+            "{}",
+            at.specular
+        );
+        assert_eq!((at.kind, at.shininess), (m.kind, m.shininess));
+        m.textures.diffuse = Some(TextureMap::color_map(
+            tex([0, 0, 255, 255]),
+            MapOptions::default(),
+        ));
+        assert_eq!(m.at_uv(Vec2::ZERO).diffuse, Vec3::Z);
     }
 }

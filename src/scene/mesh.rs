@@ -1,6 +1,7 @@
-//! Indexed triangle mesh with per-triangle material ids and optional per-vertex normals.
+//! Indexed triangle mesh with per-triangle material ids and optional per-vertex normals and
+//! texture coordinates.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 /// Axis-aligned bounding box.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,13 +62,18 @@ impl Aabb {
 }
 
 /// One indexed triangle mesh. Triangle `t` has vertices `indices[t]`, material
-/// `material_ids[t]`; `normals`, when present, are per vertex and indexed like positions.
+/// `material_ids[t]`; `normals` and `uvs`, when present, are per vertex and indexed like
+/// positions (a vertex is one distinct position, texture coordinate and normal combination).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
     /// Vertex positions.
     pub positions: Vec<[f32; 3]>,
-    /// Optional per-vertex shading normals (same length as `positions`).
+    /// Optional per-vertex shading normals (same length as `positions`; zero where a vertex
+    /// has none).
     pub normals: Option<Vec<[f32; 3]>>,
+    /// Optional per-vertex texture coordinates (same length as `positions`), as written in the
+    /// OBJ: v = 0 is the bottom of an image.
+    pub uvs: Option<Vec<[f32; 2]>>,
     /// Triangle vertex indices.
     pub indices: Vec<[u32; 3]>,
     /// Material index per triangle.
@@ -100,13 +106,19 @@ impl Mesh {
 
     /// Bounds of all vertices referenced by triangles.
     pub fn bounds(&self) -> Aabb {
-        let mut b = Aabb::EMPTY;
-        for tri in &self.indices {
-            for &i in tri {
-                b.grow(Vec3::from(self.positions[i as usize]));
-            }
-        }
-        b
+        use rayon::prelude::*;
+        self.indices
+            .par_chunks(1 << 16)
+            .map(|tris| {
+                let mut b = Aabb::EMPTY;
+                for tri in tris {
+                    for &i in tri {
+                        b.grow(Vec3::from(self.positions[i as usize]));
+                    }
+                }
+                b
+            })
+            .reduce(|| Aabb::EMPTY, |a, b| a.union(&b))
     }
 
     /// Interpolated, normalised shading normal at barycentrics (u, v) of triangle `t`, or `None`
@@ -118,5 +130,37 @@ impl Mesh {
             + Vec3::from(normals[b as usize]) * u
             + Vec3::from(normals[c as usize]) * v;
         n.try_normalize()
+    }
+
+    /// Interpolated texture coordinates at barycentrics (u, v) of triangle `t`, or `None` if
+    /// the mesh has none.
+    pub fn uv(&self, t: usize, u: f32, v: f32) -> Option<Vec2> {
+        let uvs = self.uvs.as_ref()?;
+        let [a, b, c] = self.indices[t];
+        Some(
+            Vec2::from(uvs[a as usize]) * (1.0 - u - v)
+                + Vec2::from(uvs[b as usize]) * u
+                + Vec2::from(uvs[c as usize]) * v,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uv_interpolates_with_the_barycentrics_of_shading_normal() {
+        let m = Mesh {
+            positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            uvs: Some(vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+            indices: vec![[0, 1, 2]],
+            material_ids: vec![0],
+            ..Mesh::default()
+        };
+        assert_eq!(m.uv(0, 0.0, 0.0), Some(Vec2::ZERO));
+        assert_eq!(m.uv(0, 1.0, 0.0), Some(Vec2::X));
+        assert_eq!(m.uv(0, 0.25, 0.5), Some(Vec2::new(0.25, 0.5)));
+        assert_eq!(Mesh { uvs: None, ..m }.uv(0, 0.2, 0.2), None);
     }
 }

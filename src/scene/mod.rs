@@ -1,18 +1,25 @@
 //! The scene as every backend and the renderer see it: one indexed triangle mesh with a material
 //! per triangle, the emissive triangles, a camera and the sky (background and sun).
 
+pub mod alpha;
 mod camera;
 pub mod generate;
 mod load;
 mod material;
 mod mesh;
+mod obj;
 mod sidecar;
+pub mod texture;
+mod warning;
 
+pub use alpha::AlphaMask;
 pub use camera::CameraDesc;
 pub use load::{load_obj, LoadOptions, SceneError};
 pub use material::{Material, MaterialKind};
 pub use mesh::{Aabb, Mesh};
 pub use sidecar::{Sidecar, SidecarEnvmap, SidecarError, SidecarSun};
+pub use texture::{MaterialTextures, Texture, TextureError, TextureMap};
+pub use warning::{Warning, WarningKind};
 
 use crate::sky::Sky;
 
@@ -28,8 +35,9 @@ pub struct Scene {
     /// Light from directions that hit nothing: constant or environment-map background, and
     /// an optional sun.
     pub sky: Sky,
-    /// Warnings collected while loading (unsupported MTL statements, missing MTL...).
-    pub warnings: Vec<String>,
+    /// Warnings collected while loading (unsupported MTL statements, missing MTL...), in the
+    /// order they were found.
+    pub warnings: Vec<Warning>,
 }
 
 impl Scene {

@@ -6,6 +6,40 @@ use clustray::embree::Device;
 use clustray::scene::{load_obj, LoadOptions, Scene};
 use std::path::{Path, PathBuf};
 
+pub mod reference;
+
+/// Embree and the BVH (cluster walk) over `scene`, each with the scene's alpha mask as its hit
+/// filter, as the command line builds them (high build quality).
+pub fn alpha_backends(scene: &Scene) -> Vec<(&'static str, Box<dyn clustray::backend::Backend>)> {
+    use clustray::backend::bvh::{BvhBackend, BvhMode};
+    let alpha = clustray::scene::AlphaMask::hit_filter(scene);
+    let dev = Device::new().unwrap();
+    vec![
+        (
+            "embree",
+            Box::new(
+                EmbreeBackend::with_filter(
+                    &dev,
+                    &scene.mesh,
+                    EmbreeMode::Auto,
+                    clustray::embree::BuildQuality::High,
+                    alpha.clone(),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "bvh",
+            Box::new(BvhBackend::with_filter(
+                &scene.mesh,
+                BvhMode::Cluster,
+                clustray::backend::BuildQuality::High,
+                alpha,
+            )),
+        ),
+    ]
+}
+
 /// The repository root.
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -4,7 +4,7 @@
 //! `fonts-dejavu-core`; without a font the charts cannot be labelled and plotting fails with a
 //! message that says so.
 
-use super::report::BenchReport;
+use clustray::bench::BenchReport;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 use std::path::{Path, PathBuf};
