@@ -7,8 +7,10 @@
 mod capi_support;
 mod common;
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_clustray");
 
@@ -35,9 +37,14 @@ fn one(args: &[String], envs: &[(&str, &str)]) -> Output {
         .expect("run clustray")
 }
 
-/// `mpirun -np N clustray ARGS` as CI runs it (as root, more ranks than cores allowed).
+/// How long one `mpirun` of this suite may take (they take seconds); past it the job is killed
+/// and the test fails with what the processes were doing, instead of hanging CI.
+const MPIRUN_DEADLINE: Duration = Duration::from_secs(120);
+
+/// `mpirun -np N clustray ARGS` as CI runs it (as root, more ranks than cores allowed); a job
+/// past [`MPIRUN_DEADLINE`] is killed with all its ranks and fails the test.
 fn mpirun(np: usize, args: &[String], envs: &[(&str, &str)]) -> Output {
-    Command::new("mpirun")
+    let mut child = Command::new("mpirun")
         .args([
             "--allow-run-as-root",
             "--oversubscribe",
@@ -47,8 +54,77 @@ fn mpirun(np: usize, args: &[String], envs: &[(&str, &str)]) -> Output {
         .arg(BIN)
         .args(args)
         .envs(envs.iter().copied())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("mpirun (Debian's openmpi-bin, installed by `make deps`) must be on PATH");
+    // Drain the pipes while waiting, so a chatty job cannot block on a full pipe.
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut v = Vec::new();
+            let _ = r.read_to_end(&mut v);
+            v
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().unwrap()));
+    let err = drain(Box::new(child.stderr.take().unwrap()));
+    let start = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().expect("wait for mpirun") {
+            break st;
+        }
+        if start.elapsed() > MPIRUN_DEADLINE {
+            let tree = process_tree(child.id());
+            // mpirun, told to stop, stops its ranks; whatever is left is killed.
+            let _ = Command::new("kill").arg(child.id().to_string()).status();
+            std::thread::sleep(Duration::from_secs(2));
+            for line in tree.lines() {
+                if let Some(pid) = line.split_whitespace().next() {
+                    let _ = Command::new("kill").args(["-KILL", pid]).output();
+                }
+            }
+            let _ = child.wait();
+            let err = String::from_utf8_lossy(&err.join().unwrap_or_default()).into_owned();
+            panic!(
+                "mpirun -np {np} {args:?} ran past {MPIRUN_DEADLINE:?}; its processes:\n{tree}\n\
+                 stderr so far:\n{err}"
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    Output {
+        status,
+        stdout: out.join().unwrap_or_default(),
+        stderr: err.join().unwrap_or_default(),
+    }
+}
+
+/// `pid` and its descendants, one `ps` line each (pid, ppid, state, wait channel, age, command).
+fn process_tree(pid: u32) -> String {
+    let ps = Command::new("ps")
+        .args(["-e", "-o", "pid=,ppid=,stat=,wchan:24=,etime=,args="])
         .output()
-        .expect("mpirun (Debian's openmpi-bin, installed by `make deps`) must be on PATH")
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+        .unwrap_or_default();
+    let rows: Vec<(u32, u32, &str)> = ps
+        .lines()
+        .filter_map(|l| {
+            let mut f = l.split_whitespace();
+            Some((f.next()?.parse().ok()?, f.next()?.parse().ok()?, l))
+        })
+        .collect();
+    let mut family = vec![pid];
+    let mut i = 0;
+    while i < family.len() {
+        let p = family[i];
+        family.extend(rows.iter().filter(|r| r.1 == p).map(|r| r.0));
+        i += 1;
+    }
+    rows.iter()
+        .filter(|r| family.contains(&r.0))
+        .map(|r| format!("{}\n", r.2))
+        .collect()
 }
 
 fn strings(v: &[&str]) -> Vec<String> {

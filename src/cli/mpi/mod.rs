@@ -34,8 +34,10 @@ pub mod render;
 use super::CliError;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
+use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
+use std::time::Duration;
 
 /// This process's place in the job: (rank, ranks); (0, 1) outside an MPI job.
 static PLACE: OnceLock<(i32, i32)> = OnceLock::new();
@@ -105,9 +107,23 @@ fn print_error(e: &CliError) {
     }
 }
 
+/// How long `MPI_Abort` may take to end this process before the watchdog does.
+const ABORT_GRACE: Duration = Duration::from_secs(10);
+
 /// A failure while the ranks share work: prints it and aborts the whole job with its status.
+///
+/// `MPI_Abort` normally ends every rank. Should it neither return nor end this process (Open
+/// MPI's abort path ends in `exit`, which runs the C++ libraries' exit handlers while their
+/// worker threads live, and PMIx aborts have hung in the past), a watchdog ends the process
+/// after [`ABORT_GRACE`], and the launcher, seeing a rank die, stops the others: a failed job
+/// never hangs.
 fn abort(e: &CliError) -> ! {
     print_error(e);
+    let _ = std::io::stderr().flush();
+    std::thread::spawn(|| {
+        std::thread::sleep(ABORT_GRACE);
+        std::process::abort()
+    });
     world().abort(e.status.max(1))
 }
 
