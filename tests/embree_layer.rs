@@ -145,6 +145,21 @@ fn streams_equal_single_rays_ray_for_ray() {
             assert_eq!(a.is_hit(), b.is_occluded(), "ray {}", a.ray.id);
         }
     }
+    // Packets of eight, 5000 = 625 full packets; and 4997 rays, whose last packet is short.
+    for n in [5000, 4997] {
+        let mut packets = rays[..n].to_vec();
+        s.intersect8(&mut packets, StreamFlag::Incoherent);
+        for (a, b) in single.iter().zip(&packets) {
+            assert_eq!(a.hit.prim_id, b.hit.prim_id, "ray {}", a.ray.id);
+            assert_eq!(a.ray.tfar, b.ray.tfar, "ray {}", a.ray.id);
+            assert_eq!((a.hit.u, a.hit.v), (b.hit.u, b.hit.v), "ray {}", a.ray.id);
+        }
+        let mut occl: Vec<Ray> = rays[..n].iter().map(|r| r.ray).collect();
+        s.occluded8(&mut occl, StreamFlag::Incoherent);
+        for (a, b) in single.iter().zip(&occl) {
+            assert_eq!(a.is_hit(), b.is_occluded(), "ray {}", a.ray.id);
+        }
+    }
     s.check().unwrap();
 }
 

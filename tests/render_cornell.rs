@@ -127,6 +127,7 @@ fn embree_modes_agree() {
     for mode in [
         EmbreeMode::CoherentStream,
         EmbreeMode::IncoherentStream,
+        EmbreeMode::Packet8,
         EmbreeMode::Auto,
     ] {
         let be = common::embree(&scene, mode);

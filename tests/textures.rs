@@ -246,6 +246,7 @@ fn cut_out_holes_let_closest_hit_and_shadow_rays_through_in_every_query_kind() {
         EmbreeMode::Single,
         EmbreeMode::CoherentStream,
         EmbreeMode::IncoherentStream,
+        EmbreeMode::Packet8,
     ] {
         engines.push((
             format!("embree {mode:?}"),

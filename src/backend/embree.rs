@@ -22,6 +22,8 @@ pub enum EmbreeMode {
     IncoherentStream,
     /// A loop of `rtcIntersect1` / `rtcOccluded1`.
     Single,
+    /// SIMD packets of eight consecutive rays (`rtcIntersect8` / `rtcOccluded8`).
+    Packet8,
 }
 
 impl EmbreeMode {
@@ -32,6 +34,7 @@ impl EmbreeMode {
             "coherent-stream" => EmbreeMode::CoherentStream,
             "incoherent-stream" => EmbreeMode::IncoherentStream,
             "single" => EmbreeMode::Single,
+            "packet8" => EmbreeMode::Packet8,
             _ => return None,
         })
     }
@@ -43,6 +46,7 @@ impl EmbreeMode {
             EmbreeMode::CoherentStream => "coherent-stream",
             EmbreeMode::IncoherentStream => "incoherent-stream",
             EmbreeMode::Single => "single",
+            EmbreeMode::Packet8 => "packet8",
         }
     }
 
@@ -122,22 +126,31 @@ impl Backend for EmbreeBackend {
     }
 
     fn intersect(&self, rays: &mut [RayHit], kind: StreamKind) {
-        match self.mode.resolve(kind) {
-            EmbreeMode::CoherentStream => self.scene.intersect_stream(rays, StreamFlag::Coherent),
-            EmbreeMode::IncoherentStream => {
-                self.scene.intersect_stream(rays, StreamFlag::Incoherent)
-            }
-            _ => rays.iter_mut().for_each(|r| self.scene.intersect1(r)),
-        }
+        intersect_in(&self.scene, self.mode.resolve(kind), rays);
     }
 
     fn occluded(&self, rays: &mut [Ray], kind: StreamKind) {
-        match self.mode.resolve(kind) {
-            EmbreeMode::CoherentStream => self.scene.occluded_stream(rays, StreamFlag::Coherent),
-            EmbreeMode::IncoherentStream => {
-                self.scene.occluded_stream(rays, StreamFlag::Incoherent)
-            }
-            _ => rays.iter_mut().for_each(|r| self.scene.occluded1(r)),
-        }
+        occluded_in(&self.scene, self.mode.resolve(kind), rays);
+    }
+}
+
+/// Closest hits of `rays` on `scene`, submitted in `mode` (`Auto` as `Single`). The one place
+/// a mode becomes Embree calls: the backend and the benchmark's views of one scene share it.
+pub fn intersect_in(scene: &Scene, mode: EmbreeMode, rays: &mut [RayHit]) {
+    match mode {
+        EmbreeMode::CoherentStream => scene.intersect_stream(rays, StreamFlag::Coherent),
+        EmbreeMode::IncoherentStream => scene.intersect_stream(rays, StreamFlag::Incoherent),
+        EmbreeMode::Packet8 => scene.intersect8(rays, StreamFlag::Incoherent),
+        EmbreeMode::Single | EmbreeMode::Auto => rays.iter_mut().for_each(|r| scene.intersect1(r)),
+    }
+}
+
+/// Occlusion of `rays` on `scene`, submitted in `mode` (`Auto` as `Single`).
+pub fn occluded_in(scene: &Scene, mode: EmbreeMode, rays: &mut [Ray]) {
+    match mode {
+        EmbreeMode::CoherentStream => scene.occluded_stream(rays, StreamFlag::Coherent),
+        EmbreeMode::IncoherentStream => scene.occluded_stream(rays, StreamFlag::Incoherent),
+        EmbreeMode::Packet8 => scene.occluded8(rays, StreamFlag::Incoherent),
+        EmbreeMode::Single | EmbreeMode::Auto => rays.iter_mut().for_each(|r| scene.occluded1(r)),
     }
 }

@@ -10,7 +10,7 @@ use crate::backend::bvh::{BvhBackend, BvhMode};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
 use crate::backend::{Backend, StreamKind, TraversalStats};
 use crate::bvh::Bvh;
-use crate::embree::{Scene as EmbreeScene, StreamFlag};
+use crate::embree::Scene as EmbreeScene;
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
 use std::time::Instant;
@@ -67,6 +67,7 @@ impl Engine {
                 Engine::Embree(EmbreeMode::Single),
                 Engine::Embree(EmbreeMode::IncoherentStream),
                 Engine::Embree(EmbreeMode::CoherentStream),
+                Engine::Embree(EmbreeMode::Packet8),
             ],
             BackendKind::Bvh => vec![
                 Engine::Bvh { cluster: false },
@@ -83,7 +84,7 @@ impl Engine {
         }
     }
 
-    /// The mode's name in reports (`single`, `incoherent-stream`, `coherent-stream`,
+    /// The mode's name in reports (`single`, `incoherent-stream`, `coherent-stream`, `packet8`,
     /// `cluster`).
     pub fn mode(self) -> &'static str {
         match self {
@@ -124,23 +125,11 @@ impl Backend for EmbreeView<'_> {
     }
 
     fn intersect(&self, rays: &mut [RayHit], _kind: StreamKind) {
-        match self.mode {
-            EmbreeMode::CoherentStream => self.scene.intersect_stream(rays, StreamFlag::Coherent),
-            EmbreeMode::IncoherentStream => {
-                self.scene.intersect_stream(rays, StreamFlag::Incoherent)
-            }
-            _ => rays.iter_mut().for_each(|r| self.scene.intersect1(r)),
-        }
+        crate::backend::embree::intersect_in(self.scene, self.mode, rays);
     }
 
     fn occluded(&self, rays: &mut [Ray], _kind: StreamKind) {
-        match self.mode {
-            EmbreeMode::CoherentStream => self.scene.occluded_stream(rays, StreamFlag::Coherent),
-            EmbreeMode::IncoherentStream => {
-                self.scene.occluded_stream(rays, StreamFlag::Incoherent)
-            }
-            _ => rays.iter_mut().for_each(|r| self.scene.occluded1(r)),
-        }
+        crate::backend::embree::occluded_in(self.scene, self.mode, rays);
     }
 }
 

@@ -25,7 +25,8 @@ pub struct ComboResult {
     pub backend: String,
     /// `generation`, `random` or `clustered`.
     pub order: String,
-    /// `single`, `incoherent-stream`, `coherent-stream` (Embree) or `single`, `cluster` (BVH).
+    /// `single`, `incoherent-stream`, `coherent-stream`, `packet8` (Embree) or `single`,
+    /// `cluster` (BVH).
     pub mode: String,
     /// Worker threads.
     pub threads: usize,

@@ -45,7 +45,8 @@ pub struct RenderArgs {
     /// How the BVH backend traces a cluster: cluster (one walk for all rays) or single.
     #[arg(long, default_value = "cluster")]
     pub bvh_mode: String,
-    /// How Embree is given each cluster: auto, coherent-stream, incoherent-stream, single.
+    /// How Embree is given each cluster: auto, coherent-stream, incoherent-stream, single,
+    /// packet8.
     #[arg(long, default_value = "auto")]
     pub embree_mode: String,
     /// Acceleration-structure build: low, medium or high (default: high up to 1M triangles,
@@ -102,7 +103,7 @@ fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
 pub fn run(a: RenderArgs) -> Result<(), CliError> {
     let embree_mode = EmbreeMode::parse(&a.embree_mode).ok_or_else(|| {
         CliError::usage(format!(
-            "--embree-mode {}: expected auto, coherent-stream, incoherent-stream or single",
+            "--embree-mode {}: expected auto, coherent-stream, incoherent-stream, single or packet8",
             a.embree_mode
         ))
     })?;

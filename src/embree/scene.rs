@@ -80,6 +80,28 @@ fn context(flag: StreamFlag) -> rtc::RTCIntersectContext {
     ctx
 }
 
+/// Writes up to eight rays into the lanes of packet `p`; returns the packet's valid mask (-1 for
+/// the lanes filled, 0 for the rest).
+fn to_packet<'a>(rays: impl Iterator<Item = &'a Ray>, p: &mut rtc::RTCRay8) -> [i32; 8] {
+    let mut valid = [0i32; 8];
+    for (i, r) in rays.enumerate() {
+        valid[i] = -1;
+        p.org_x[i] = r.org_x;
+        p.org_y[i] = r.org_y;
+        p.org_z[i] = r.org_z;
+        p.tnear[i] = r.tnear;
+        p.dir_x[i] = r.dir_x;
+        p.dir_y[i] = r.dir_y;
+        p.dir_z[i] = r.dir_z;
+        p.time[i] = r.time;
+        p.tfar[i] = r.tfar;
+        p.mask[i] = r.mask;
+        p.id[i] = r.id;
+        p.flags[i] = r.flags;
+    }
+    valid
+}
+
 /// Owns an `RTCScene` handle.
 struct RawScene(rtc::RTCScene);
 
@@ -370,6 +392,57 @@ impl Scene {
                     std::mem::size_of::<Ray>(),
                 )
             };
+        }
+    }
+
+    /// Closest hits of `rays` in SIMD packets of eight (`rtcIntersect8`), each packet the next
+    /// eight records; a last short packet leaves its missing lanes invalid.
+    pub fn intersect8(&self, rays: &mut [RayHit], flag: StreamFlag) {
+        let mut ctx = context(flag);
+        let mut p = rtc::RTCRayHit8::default();
+        for chunk in rays.chunks_mut(8) {
+            let valid = to_packet(chunk.iter().map(|r| &r.ray), &mut p.ray);
+            // Embree writes a lane's hit only when it hits: a miss keeps the record's own.
+            for (i, r) in chunk.iter().enumerate() {
+                let h = &r.hit;
+                p.hit.Ng_x[i] = h.ng_x;
+                p.hit.Ng_y[i] = h.ng_y;
+                p.hit.Ng_z[i] = h.ng_z;
+                p.hit.u[i] = h.u;
+                p.hit.v[i] = h.v;
+                p.hit.primID[i] = h.prim_id;
+                p.hit.geomID[i] = h.geom_id;
+                p.hit.instID[0][i] = h.inst_id;
+            }
+            // SAFETY: `p` is an aligned `RTCRayHit8` and `valid` eight ints that live for the
+            // call; the scene is committed.
+            unsafe { rtc::rtcIntersect8(valid.as_ptr(), self.raw.0, &mut ctx, &mut p) };
+            for (i, r) in chunk.iter_mut().enumerate() {
+                r.ray.tfar = p.ray.tfar[i];
+                let h = &mut r.hit;
+                h.ng_x = p.hit.Ng_x[i];
+                h.ng_y = p.hit.Ng_y[i];
+                h.ng_z = p.hit.Ng_z[i];
+                h.u = p.hit.u[i];
+                h.v = p.hit.v[i];
+                h.prim_id = p.hit.primID[i];
+                h.geom_id = p.hit.geomID[i];
+                h.inst_id = p.hit.instID[0][i];
+            }
+        }
+    }
+
+    /// Occlusion of `rays` in SIMD packets of eight (`rtcOccluded8`).
+    pub fn occluded8(&self, rays: &mut [Ray], flag: StreamFlag) {
+        let mut ctx = context(flag);
+        let mut p = rtc::RTCRay8::default();
+        for chunk in rays.chunks_mut(8) {
+            let valid = to_packet(chunk.iter(), &mut p);
+            // SAFETY: as in `intersect8`, for an `RTCRay8`.
+            unsafe { rtc::rtcOccluded8(valid.as_ptr(), self.raw.0, &mut ctx, &mut p) };
+            for (i, r) in chunk.iter_mut().enumerate() {
+                r.tfar = p.tfar[i];
+            }
         }
     }
 
