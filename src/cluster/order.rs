@@ -114,6 +114,16 @@ pub struct OrderStats {
 }
 
 impl OrderStats {
+    /// The statistics of `rays` rays cut into `clusters`, of which `distinct_keys` distinct keys.
+    pub fn of(rays: usize, clusters: &[Cluster], distinct_keys: usize) -> OrderStats {
+        OrderStats {
+            rays,
+            clusters: clusters.len(),
+            max_cluster: clusters.iter().map(|c| c.len as usize).max().unwrap_or(0),
+            distinct_keys,
+        }
+    }
+
     /// Mean rays per cluster.
     pub fn mean_cluster(&self) -> f64 {
         if self.clusters == 0 {

@@ -154,21 +154,12 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
                 fixed_chunks(n, params.max_cluster, &mut self.clusters);
             }
         }
-        self.stats = OrderStats {
-            rays: n,
-            clusters: self.clusters.len(),
-            max_cluster: self
-                .clusters
-                .iter()
-                .map(|c| c.len as usize)
-                .max()
-                .unwrap_or(0),
-            distinct_keys: if order == Order::Clustered {
-                self.runs.len()
-            } else {
-                0
-            },
+        let distinct = if order == Order::Clustered {
+            self.runs.len()
+        } else {
+            0
         };
+        self.stats = OrderStats::of(n, &self.clusters, distinct);
     }
 
     /// Orders all of `items` (born index = position), computing their keys from `ray(item)` =
@@ -263,17 +254,7 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
             distinct += runs;
         }
         self.runs.clear();
-        self.stats = OrderStats {
-            rays: n,
-            clusters: self.clusters.len(),
-            max_cluster: self
-                .clusters
-                .iter()
-                .map(|c| c.len as usize)
-                .max()
-                .unwrap_or(0),
-            distinct_keys: distinct,
-        };
+        self.stats = OrderStats::of(n, &self.clusters, distinct);
     }
 
     /// Number of slots (live records ordered).
