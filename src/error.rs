@@ -78,6 +78,9 @@ pub enum Error {
     /// An order name is not one of those expected.
     #[error(transparent)]
     UnknownOrder(#[from] crate::cluster::UnknownOrder),
+    /// `CLUSTRAY_ISA` names no instruction set, or one this CPU cannot run.
+    #[error(transparent)]
+    Isa(#[from] crate::bvh::IsaError),
     /// Hardware event counters could not be opened or read.
     #[error(transparent)]
     Counters(#[from] crate::bench::counters::CounterError),

@@ -6,7 +6,8 @@
 //! stay in cache. The image does not change; only the order of work does.
 //!
 //! Layers, bottom to top: [`clustray_sys`] (raw bindings) → [`embree`] (safe Embree layer) →
-//! [`backend`] (the tracing trait, with Embree and pure-Rust BVH implementations) → [`scene`]
+//! [`backend`] (the tracing trait, with Embree and pure-Rust BVH implementations, and
+//! [`backend::build`], the factory every front end makes its backend with) → [`scene`]
 //! (meshes, materials, loading) → [`cluster`] (ray keys and the ordered stream) → [`render`]
 //! (the depth-by-depth path tracer and its film). [`sky`] and [`image_io`] sit beside them;
 //! [`bench`] measures ray orders on top of all of them. Every fallible call returns

@@ -4,9 +4,16 @@
 //! (one geometry, `geom_id` 0, `prim_id` = triangle index) and answers closest-hit and occlusion
 //! queries over *streams* of ray records. The [`StreamKind`] says how the stream was ordered so
 //! the backend can pick its fastest traversal for it; the result never depends on it.
+//!
+//! [`build`] (or a [`Factory`], for several scenes on one Embree device) is how the command
+//! line, the benchmarks and the C ABI make a backend for a scene: a [`BackendChoice`] and a
+//! [`BuildQuality`].
 
 pub mod bvh;
 pub mod embree;
+pub mod factory;
+
+pub use factory::{build, build_bvh, BackendChoice, Built, Factory};
 
 use crate::ray::{Ray, RayHit};
 

@@ -8,8 +8,7 @@
 
 use crate::backend::bvh::{BvhBackend, BvhMode};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
-use crate::backend::{Backend, StreamKind, TraversalStats};
-use crate::bvh::Bvh;
+use crate::backend::{Backend, BackendChoice, StreamKind, TraversalStats};
 use crate::embree::{Scene as EmbreeScene, StreamFlag};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
@@ -39,6 +38,15 @@ impl BackendKind {
             "embree" => Some(BackendKind::Embree),
             "bvh" => Some(BackendKind::Bvh),
             _ => None,
+        }
+    }
+
+    /// The factory's choice for this backend in the mode a whole render traces with (Embree
+    /// `auto`, the BVH's cluster walk).
+    pub fn choice(self) -> BackendChoice {
+        match self {
+            BackendKind::Embree => BackendChoice::Embree(EmbreeMode::Auto),
+            BackendKind::Bvh => BackendChoice::Bvh(BvhMode::Cluster),
         }
     }
 }
@@ -181,7 +189,9 @@ impl Engines {
         let embree_build_s = t.elapsed().as_secs_f64();
         let (bvh, bvh_build_s, bpt) = if with_bvh {
             let t = Instant::now();
-            let built = Bvh::build_with(mesh, quality.bvh());
+            // The factory's BVH (no alpha filter: the workload traces the bare mesh), kept
+            // concrete for the counting twin and the build statistics.
+            let built = crate::backend::build_bvh(mesh, quality, None)?;
             let s = t.elapsed().as_secs_f64();
             let bpt = built.stats().bytes_per_triangle;
             let isa = built.isa();

@@ -384,9 +384,11 @@ mod tests {
     /// value reaches the grid as 0 (derived) on either device.
     #[test]
     fn zero_knobs_take_the_device_shape() {
-        let bvh = BackendKind::Bvh;
-        let embree = BackendKind::new(super::super::types::CLUSTRAY_BACKEND_EMBREE, 1)
+        use super::super::types::{CLUSTRAY_BACKEND_BVH, CLUSTRAY_BACKEND_EMBREE};
+        let embree = BackendKind::new(CLUSTRAY_BACKEND_EMBREE, 1)
             .unwrap_or_else(|e| panic!("embree device: {}", e.message));
+        let bvh = BackendKind::new(CLUSTRAY_BACKEND_BVH, 1)
+            .unwrap_or_else(|e| panic!("bvh device: {}", e.message));
         let p = cluster_params(&bvh, 0.0, 0, 0).expect("valid");
         assert_eq!(p, ClusterParams::default());
         let p = cluster_params(&embree, 0.0, 0, 0).expect("valid");

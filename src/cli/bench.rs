@@ -492,9 +492,7 @@ fn bench_render(
     cluster: ClusterParams,
     bvh_cluster: ClusterParams,
 ) -> Result<(), CliError> {
-    use clustray::backend::bvh::{BvhBackend, BvhMode};
-    use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
-    use clustray::backend::Backend;
+    use clustray::backend::Factory;
     use clustray::render::RenderSettings;
     let say = |s: &str| {
         if !a.quiet {
@@ -515,22 +513,20 @@ fn bench_render(
     };
     base.validate().map_err(CliError::setting)?;
     let (scene, _) = load_bench_scene(a, path)?;
-    let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
     let mut reports = Vec::new();
     for &kind in backends {
+        // The Embree device starts outside the timed build, as it always has.
+        let factory = Factory::new(kind.choice()).map_err(CliError::from_lib)?;
         let t = Instant::now();
-        let (backend, shape): (Box<dyn Backend>, ClusterParams) = match kind {
-            BackendKind::Embree => (
-                Box::new(
-                    EmbreeBackend::new(&device, &scene.mesh, EmbreeMode::Auto)
-                        .map_err(|e| CliError::failed(e.to_string()))?,
-                ),
-                cluster,
-            ),
-            BackendKind::Bvh => (
-                Box::new(BvhBackend::new(&scene.mesh, BvhMode::Cluster)),
-                bvh_cluster,
-            ),
+        // The bare mesh, without the scene's alpha cut-outs, at high quality: what `bench
+        // --render` has always timed (`clustray render` applies the cut-outs).
+        let backend = factory
+            .build_mesh(&scene.mesh, None, BuildQuality::High)
+            .map_err(CliError::from_lib)?
+            .backend;
+        let shape = match kind {
+            BackendKind::Embree => cluster,
+            BackendKind::Bvh => bvh_cluster,
         };
         say(&format!(
             "built {} in {:.2} s",

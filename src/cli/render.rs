@@ -3,11 +3,10 @@
 use super::scene_flags::{describe_sky, CameraFlags, SceneFlags};
 use super::{CliError, ClusterKnobs};
 use clap::Args;
-use clustray::backend::bvh::{BvhBackend, BvhMode};
-use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
-use clustray::backend::{Backend, BuildQuality};
+use clustray::backend::bvh::BvhMode;
+use clustray::backend::embree::EmbreeMode;
+use clustray::backend::{BackendChoice, BuildQuality, Built};
 use clustray::cluster::{ClusterParams, Order};
-use clustray::embree::Device;
 use clustray::image_io::PngLook;
 use clustray::render::{Control, RenderSettings, RenderStats};
 use clustray::scene::{load_obj, LoadOptions, Sidecar};
@@ -100,24 +99,7 @@ fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
 
 /// Runs `clustray render`.
 pub fn run(a: RenderArgs) -> Result<(), CliError> {
-    let embree_mode = EmbreeMode::parse(&a.embree_mode).ok_or_else(|| {
-        CliError::usage(format!(
-            "--embree-mode {}: expected auto, coherent-stream, incoherent-stream or single",
-            a.embree_mode
-        ))
-    })?;
-    let bvh_mode = BvhMode::parse(&a.bvh_mode).ok_or_else(|| {
-        CliError::usage(format!(
-            "--bvh-mode {}: expected single or cluster",
-            a.bvh_mode
-        ))
-    })?;
-    if a.backend != "embree" && a.backend != "bvh" {
-        return Err(CliError::usage(format!(
-            "--backend {}: expected embree or bvh",
-            a.backend
-        )));
-    }
+    let backend = backend_choice(&a)?;
     if a.threads == Some(0) || a.threads.is_some_and(|t| t > 4096) {
         return Err(CliError::usage("--threads must be between 1 and 4096"));
     }
@@ -169,8 +151,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         camera,
         png_look,
         sky,
-        embree_mode,
-        bvh_mode,
+        backend,
         build_quality,
     };
     pool.install(|| render_with(&a, &job))
@@ -182,8 +163,8 @@ struct Job {
     camera: CameraFlags,
     png_look: PngLook,
     sky: SkySpec,
-    embree_mode: EmbreeMode,
-    bvh_mode: BvhMode,
+    /// `--backend` with its `--embree-mode` or `--bvh-mode`.
+    backend: BackendChoice,
     /// `None`: chosen by the scene's size once it is loaded.
     build_quality: Option<BuildQuality>,
 }
@@ -198,35 +179,34 @@ pub(crate) fn parse_build_quality(s: Option<&str>) -> Result<Option<BuildQuality
     .transpose()
 }
 
-/// The backend a render traces with: the BVH (`bvh`) or Embree in `mode`, built at `quality`,
-/// with the scene's alpha mask as its hit filter where the scene has one; and for the BVH, the
-/// instruction set its kernels run on (`CLUSTRAY_ISA` or the CPU's best).
-pub(crate) fn build_backend(
-    bvh: bool,
-    scene: &clustray::scene::Scene,
-    mode: EmbreeMode,
-    bvh_mode: BvhMode,
-    quality: BuildQuality,
-) -> Result<(Box<dyn Backend>, Option<clustray::bvh::Isa>), CliError> {
-    let alpha = clustray::scene::AlphaMask::hit_filter(scene);
-    Ok(if bvh {
-        let b = BvhBackend::with_filter(&scene.mesh, bvh_mode, quality, alpha);
-        let isa = b.bvh().isa();
-        (Box::new(b), Some(isa))
-    } else {
-        let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
-        (
-            Box::new(
-                EmbreeBackend::with_filter(&device, &scene.mesh, mode, quality.embree(), alpha)
-                    .map_err(|e| CliError::failed(e.to_string()))?,
-            ),
-            None,
-        )
+/// The backend `--backend` names, in the mode `--embree-mode` or `--bvh-mode` gives (both
+/// checked whichever backend is named); a usage error naming the flag otherwise.
+pub(crate) fn backend_choice(a: &RenderArgs) -> Result<BackendChoice, CliError> {
+    let embree_mode = EmbreeMode::parse(&a.embree_mode).ok_or_else(|| {
+        CliError::usage(format!(
+            "--embree-mode {}: expected auto, coherent-stream, incoherent-stream or single",
+            a.embree_mode
+        ))
+    })?;
+    let bvh_mode = BvhMode::parse(&a.bvh_mode).ok_or_else(|| {
+        CliError::usage(format!(
+            "--bvh-mode {}: expected single or cluster",
+            a.bvh_mode
+        ))
+    })?;
+    Ok(match a.backend.as_str() {
+        "embree" => BackendChoice::Embree(embree_mode),
+        "bvh" => BackendChoice::Bvh(bvh_mode),
+        other => {
+            return Err(CliError::usage(format!(
+                "--backend {other}: expected embree or bvh"
+            )))
+        }
     })
 }
 
 fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
-    let (settings, mode, bvh_mode) = (&job.settings, job.embree_mode, job.bvh_mode);
+    let settings = &job.settings;
     let t_load = Instant::now();
     // The sky first: a bad environment map is reported before a long scene load.
     let sky = job
@@ -255,7 +235,8 @@ fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
         .build_quality
         .unwrap_or(BuildQuality::for_triangles(scene.mesh.triangle_count()));
     let t_build = Instant::now();
-    let (backend, bvh_isa) = build_backend(a.backend == "bvh", &scene, mode, bvh_mode, quality)?;
+    let Built { backend, bvh_isa } =
+        clustray::backend::build(&scene, job.backend, quality).map_err(CliError::from_lib)?;
     let build_s = t_build.elapsed().as_secs_f64();
     if scene.emissive_triangles().is_empty() && scene.sky.is_black() && super::distribute::is_root()
     {

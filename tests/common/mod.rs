@@ -9,35 +9,20 @@ use std::path::{Path, PathBuf};
 pub mod reference;
 
 /// Embree and the BVH (cluster walk) over `scene`, each with the scene's alpha mask as its hit
-/// filter, as the command line builds them (high build quality).
+/// filter, as the command line builds them (the library's factory; high build quality).
 pub fn alpha_backends(scene: &Scene) -> Vec<(&'static str, Box<dyn clustray::backend::Backend>)> {
-    use clustray::backend::bvh::{BvhBackend, BvhMode};
-    let alpha = clustray::scene::AlphaMask::hit_filter(scene);
-    let dev = Device::new().unwrap();
-    vec![
-        (
-            "embree",
-            Box::new(
-                EmbreeBackend::with_filter(
-                    &dev,
-                    &scene.mesh,
-                    EmbreeMode::Auto,
-                    clustray::embree::BuildQuality::High,
-                    alpha.clone(),
-                )
-                .unwrap(),
-            ),
-        ),
-        (
-            "bvh",
-            Box::new(BvhBackend::with_filter(
-                &scene.mesh,
-                BvhMode::Cluster,
-                clustray::backend::BuildQuality::High,
-                alpha,
-            )),
-        ),
+    use clustray::backend::bvh::BvhMode;
+    use clustray::backend::{build, BackendChoice, BuildQuality};
+    [
+        BackendChoice::Embree(EmbreeMode::Auto),
+        BackendChoice::Bvh(BvhMode::Cluster),
     ]
+    .into_iter()
+    .map(|c| {
+        let built = build(scene, c, BuildQuality::High).expect("backend");
+        (c.name(), built.backend)
+    })
+    .collect()
 }
 
 /// The repository root.

@@ -20,8 +20,6 @@ use super::{abort, agree, broadcast_bytes, rank, ranks, simulated_failure, world
 use crate::cli::render::RenderArgs;
 use crate::cli::CliError;
 use clap::Args;
-use clustray::backend::bvh::BvhMode;
-use clustray::backend::embree::EmbreeMode;
 use clustray::backend::{Backend, BuildQuality};
 use clustray::cluster::{Order, AUTO_MIN_RAYS};
 use clustray::render::{
@@ -300,15 +298,13 @@ fn prepare(a: &RenderArgs, bytes: &[u8]) -> Result<Prepared, CliError> {
         .num_threads(a.threads.unwrap_or(0))
         .build()
         .map_err(|e| CliError::failed(format!("cannot start worker threads: {e}")))?;
-    let bvh_mode = BvhMode::parse(&a.bvh_mode)
-        .ok_or_else(|| CliError::usage(format!("--bvh-mode {}", a.bvh_mode)))?;
-    let mode = EmbreeMode::parse(&a.embree_mode)
-        .ok_or_else(|| CliError::usage(format!("--embree-mode {}", a.embree_mode)))?;
+    let choice = crate::cli::render::backend_choice(a)?;
     let quality = crate::cli::render::parse_build_quality(a.build_quality.as_deref())?
         .unwrap_or(BuildQuality::for_triangles(scene.mesh.triangle_count()));
-    let (backend, _) = pool.install(|| {
-        crate::cli::render::build_backend(a.backend == "bvh", &scene, mode, bvh_mode, quality)
-    })?;
+    let backend = pool
+        .install(|| clustray::backend::build(&scene, choice, quality))
+        .map_err(CliError::from_lib)?
+        .backend;
     Ok((job, scene, pool, backend))
 }
 
