@@ -27,13 +27,15 @@ render: deps
 # Where OpenMPI is installed (`deps` installs it) the tests run with the `mpi` feature: its
 # binary is the plain one unless started by mpirun, and tests/mpi.rs runs it under mpirun (one
 # build of the tests instead of two); lints run without and with it. Without OpenMPI the
-# feature is left out. (Expanded when the recipe runs, after `deps`.)
+# feature is left out. (Expanded when the recipe runs, after `deps`.) The library is also linted
+# alone and, with the command line and the C ABI, without the `bvh` feature.
 MPI_FEATURES = $(shell command -v mpicc >/dev/null 2>&1 && echo --features mpi)
 test: deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets -- -D warnings
 	$(if $(MPI_FEATURES),$(CARGO) clippy --all-targets $(MPI_FEATURES) -- -D warnings)
 	$(CARGO) clippy --lib --no-default-features -- -D warnings
+	$(CARGO) clippy --lib --bins --no-default-features --features cli,capi -- -D warnings
 	$(CARGO) test --doc
 	if $(CARGO) nextest --version >/dev/null 2>&1; then \
 	  $(CARGO) nextest run $(MPI_FEATURES) --no-fail-fast; \

@@ -81,6 +81,14 @@ pub enum Error {
     /// `CLUSTRAY_ISA` names no instruction set, or one this CPU cannot run.
     #[error(transparent)]
     Isa(#[from] crate::bvh::IsaError),
+    /// The request needs a part of clustray that this build leaves out.
+    #[error("{what} is not in this build of clustray (it needs the cargo feature `{feature}`)")]
+    Unsupported {
+        /// What was asked for ("the bvh backend").
+        what: &'static str,
+        /// The cargo feature that builds it in.
+        feature: &'static str,
+    },
     /// Hardware event counters could not be opened or read.
     #[error(transparent)]
     Counters(#[from] crate::bench::counters::CounterError),

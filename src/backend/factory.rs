@@ -3,7 +3,9 @@
 //!
 //! [`build`] is the whole story for one scene; a [`Factory`] keeps what several builds share
 //! (the Embree device). Both apply the scene's alpha cut-outs ([`AlphaMask::hit_filter`]) and run
-//! the BVH's kernels on the instruction set `CLUSTRAY_ISA` names, else the CPU's best.
+//! the BVH's kernels on the instruction set `CLUSTRAY_ISA` names, else the CPU's best. The BVH
+//! backend is in the build only with the cargo feature `bvh` (on by default); without it,
+//! asking for it is [`Error::Unsupported`].
 
 use super::bvh::{BvhBackend, BvhMode};
 use super::embree::{EmbreeBackend, EmbreeMode};
@@ -20,7 +22,7 @@ use std::sync::Arc;
 pub enum BackendChoice {
     /// Embree 3, submitting streams in this mode.
     Embree(EmbreeMode),
-    /// clustray's own BVH, traversing in this mode.
+    /// clustray's own BVH (cargo feature `bvh`), traversing in this mode.
     Bvh(BvhMode),
 }
 
@@ -31,6 +33,14 @@ impl BackendChoice {
         match self {
             BackendChoice::Embree(_) => "embree",
             BackendChoice::Bvh(_) => "bvh",
+        }
+    }
+
+    /// True if this build of clustray has the backend (the BVH needs the feature `bvh`).
+    pub fn available(self) -> bool {
+        match self {
+            BackendChoice::Embree(_) => true,
+            BackendChoice::Bvh(_) => cfg!(feature = "bvh"),
         }
     }
 }
@@ -64,8 +74,9 @@ impl Factory {
     /// A factory for `choice`; for Embree, its device is created with the configuration
     /// string `config` (e.g. `"threads=4"`, empty for the defaults).
     ///
-    /// Errors: [`Error::Embree`] if the device does not start; for the BVH, [`Error::Isa`] for
-    /// a bad `CLUSTRAY_ISA` (checked here, before any scene is loaded).
+    /// Errors: [`Error::Embree`] if the device does not start; for the BVH,
+    /// [`Error::Unsupported`] without the feature `bvh` and [`Error::Isa`] for a bad
+    /// `CLUSTRAY_ISA` (checked here, before any scene is loaded).
     pub fn with_embree_config(choice: BackendChoice, config: &str) -> Result<Factory, Error> {
         Ok(Factory(match choice {
             BackendChoice::Embree(mode) => Kind::Embree(mode, Device::with_config(config)?),
@@ -132,7 +143,8 @@ pub fn build(scene: &Scene, choice: BackendChoice, quality: BuildQuality) -> Res
 /// [`build`] traverses, for callers that need the tree itself (the benchmarks). Builds in
 /// parallel on rayon's current pool.
 ///
-/// Errors: [`Error::Isa`] for a bad `CLUSTRAY_ISA`.
+/// Errors: [`Error::Unsupported`] without the feature `bvh`; [`Error::Isa`] for a bad
+/// `CLUSTRAY_ISA`.
 pub fn build_bvh(
     mesh: &Mesh,
     quality: BuildQuality,
@@ -145,9 +157,19 @@ pub fn build_bvh(
 }
 
 /// The instruction set of the BVH's kernels, read from the environment at every call (a C host
-/// may set `CLUSTRAY_ISA` between devices).
+/// may set `CLUSTRAY_ISA` between devices); [`Error::Unsupported`] without the feature `bvh`.
+#[cfg(feature = "bvh")]
 fn bvh_isa() -> Result<Isa, Error> {
     Ok(Isa::from_env()?)
+}
+
+/// Without the feature `bvh` no BVH backend is built.
+#[cfg(not(feature = "bvh"))]
+fn bvh_isa() -> Result<Isa, Error> {
+    Err(Error::Unsupported {
+        what: "the bvh backend",
+        feature: "bvh",
+    })
 }
 
 #[cfg(test)]
@@ -173,8 +195,11 @@ mod tests {
             BackendChoice::Embree(EmbreeMode::Auto),
             BackendChoice::Bvh(BvhMode::Cluster),
         ] {
-            let built = build(&scene, choice, BuildQuality::High)
-                .unwrap_or_else(|e| panic!("{}: {e}", choice.name()));
+            let built = match build(&scene, choice, BuildQuality::High) {
+                Ok(b) => b,
+                Err(Error::Unsupported { .. }) if !choice.available() => continue,
+                Err(e) => panic!("{}: {e}", choice.name()),
+            };
             assert_eq!(built.backend.name(), choice.name());
             assert_eq!(
                 built.bvh_isa.is_some(),
@@ -193,5 +218,25 @@ mod tests {
             prims.push(rays[0].hit.prim_id);
         }
         assert!(prims.windows(2).all(|w| w[0] == w[1]), "{prims:?}");
+    }
+
+    /// The BVH is a choice of this build exactly when the feature `bvh` is on; without it
+    /// the factory says so before any scene is built.
+    #[test]
+    fn the_bvh_needs_its_feature() {
+        let choice = BackendChoice::Bvh(BvhMode::Single);
+        assert_eq!(choice.available(), cfg!(feature = "bvh"));
+        assert!(BackendChoice::Embree(EmbreeMode::Single).available());
+        match Factory::new(choice) {
+            Ok(f) => {
+                assert!(choice.available());
+                assert_eq!(f.choice(), choice);
+            }
+            Err(e) => {
+                assert!(!choice.available());
+                assert!(matches!(e, Error::Unsupported { .. }), "{e}");
+                assert!(e.to_string().contains("cargo feature `bvh`"), "{e}");
+            }
+        }
     }
 }

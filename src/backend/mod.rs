@@ -7,7 +7,8 @@
 //!
 //! [`build`] (or a [`Factory`], for several scenes on one Embree device) is how the command
 //! line, the benchmarks and the C ABI make a backend for a scene: a [`BackendChoice`] and a
-//! [`BuildQuality`].
+//! [`BuildQuality`]. The pure-Rust BVH backend is chosen there only with the cargo feature
+//! `bvh` (default on).
 
 pub mod bvh;
 pub mod embree;

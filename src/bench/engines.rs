@@ -41,6 +41,15 @@ impl BackendKind {
         }
     }
 
+    /// Every backend this build has, in report order (the BVH needs the cargo feature
+    /// `bvh`).
+    pub fn available() -> Vec<BackendKind> {
+        [BackendKind::Embree, BackendKind::Bvh]
+            .into_iter()
+            .filter(|k| k.choice().available())
+            .collect()
+    }
+
     /// The factory's choice for this backend in the mode a whole render traces with (Embree
     /// `auto`, the BVH's cluster walk).
     pub fn choice(self) -> BackendChoice {
@@ -168,7 +177,8 @@ pub struct Engines {
 
 impl Engines {
     /// Builds Embree (always: the workload is generated with it) and, when asked, the BVH,
-    /// both at high quality.
+    /// both at high quality. Asking for the BVH in a build without the cargo feature `bvh` is
+    /// [`crate::Error::Unsupported`].
     pub fn build(
         device: &crate::embree::Device,
         mesh: &Mesh,

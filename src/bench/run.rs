@@ -93,15 +93,15 @@ pub struct BenchConfig {
 }
 
 impl Default for BenchConfig {
-    /// One thread count (1), 5 reps, the default cluster shape for both backends, both
-    /// backends, the renderer's three orders, counting on, no sweeps.
+    /// One thread count (1), 5 reps, the default cluster shape for both backends, every
+    /// backend of this build, the renderer's three orders, counting on, no sweeps.
     fn default() -> Self {
         BenchConfig {
             threads: vec![1],
             reps: 5,
             cluster: ClusterParams::default(),
             bvh_cluster: ClusterParams::default(),
-            backends: vec![BackendKind::Embree, BackendKind::Bvh],
+            backends: BackendKind::available(),
             only: None,
             count: true,
             sweeps: Vec::new(),

@@ -12,21 +12,25 @@ use crate::scene::Scene;
 /// A device's backend choice, with what it needs to build scenes (Embree's device).
 pub(crate) struct BackendKind {
     factory: Factory,
+    /// The value the host passed, for messages (`CLUSTRAY_BACKEND_BVH`).
+    c_name: &'static str,
 }
 
 impl BackendKind {
     /// Resolves a `clustray_backend` value; `threads` (0 = all cores) also caps Embree's own
     /// build threads.
     ///
-    /// A backend left out of this build ([`BVH_AVAILABLE`]) is `CLUSTRAY_ERROR_UNSUPPORTED`; a
-    /// bad `CLUSTRAY_ISA` for the BVH is `CLUSTRAY_ERROR_INVALID_ARGUMENT`, reported here
-    /// before any scene is loaded.
+    /// A backend left out of this build (the BVH without the cargo feature `bvh`) is
+    /// `CLUSTRAY_ERROR_UNSUPPORTED`; a bad `CLUSTRAY_ISA` for the BVH is
+    /// `CLUSTRAY_ERROR_INVALID_ARGUMENT`, reported here before any scene is loaded.
     pub(crate) fn new(kind: clustray_backend, threads: usize) -> Result<BackendKind, Error> {
         // The C ABI always traces in the modes the renderer measured fastest.
-        let choice = match kind {
-            CLUSTRAY_BACKEND_EMBREE => BackendChoice::Embree(EmbreeMode::Auto),
-            CLUSTRAY_BACKEND_BVH if !BVH_AVAILABLE => return Err(bvh_unsupported()),
-            CLUSTRAY_BACKEND_BVH => BackendChoice::Bvh(BvhMode::Cluster),
+        let (choice, c_name) = match kind {
+            CLUSTRAY_BACKEND_EMBREE => (
+                BackendChoice::Embree(EmbreeMode::Auto),
+                "CLUSTRAY_BACKEND_EMBREE",
+            ),
+            CLUSTRAY_BACKEND_BVH => (BackendChoice::Bvh(BvhMode::Cluster), "CLUSTRAY_BACKEND_BVH"),
             other => {
                 return Err(Error::invalid(format!(
                     "backend {other} is not a clustray_backend (expected \
@@ -39,8 +43,9 @@ impl BackendKind {
         } else {
             String::new()
         };
-        let factory = Factory::with_embree_config(choice, &config).map_err(c_error)?;
-        Ok(BackendKind { factory })
+        let factory =
+            Factory::with_embree_config(choice, &config).map_err(|e| c_error(e, c_name))?;
+        Ok(BackendKind { factory, c_name })
     }
 
     /// The cluster shape that options leaving the knobs at 0 get (`ClusterParams::default`,
@@ -57,13 +62,18 @@ impl BackendKind {
         self.factory
             .build(scene, quality)
             .map(|b| b.backend)
-            .map_err(c_error)
+            .map_err(|e| c_error(e, self.c_name))
     }
 }
 
-/// The C ABI's code and message for an error of the library's factory.
-fn c_error(e: crate::Error) -> Error {
+/// The C ABI's code and message for an error of the library's factory; `c_name` is the
+/// backend the host asked for.
+fn c_error(e: crate::Error, c_name: &str) -> Error {
     match e {
+        crate::Error::Unsupported { .. } => Error::new(
+            CLUSTRAY_ERROR_UNSUPPORTED,
+            format!("backend {c_name} is not available in this build of clustray"),
+        ),
         // `CLUSTRAY_ISA` is the host's parameter, like the arguments.
         crate::Error::Isa(e) => Error::invalid(e.to_string()),
         // Embree's errors, and anything else a build reports, are the backend failing.
@@ -71,18 +81,24 @@ fn c_error(e: crate::Error) -> Error {
     }
 }
 
-// ---- BVH WIRING POINT ------------------------------------------------------------------------
-// To build the C ABI without the BVH, set `BVH_AVAILABLE = false`: devices asking for
-// `CLUSTRAY_BACKEND_BVH` then fail with `CLUSTRAY_ERROR_UNSUPPORTED`.
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// Whether `CLUSTRAY_BACKEND_BVH` is usable in this build.
-const BVH_AVAILABLE: bool = true;
-
-/// The error for a backend this build lacks.
-fn bvh_unsupported() -> Error {
-    Error::new(
-        CLUSTRAY_ERROR_UNSUPPORTED,
-        "backend CLUSTRAY_BACKEND_BVH is not available in this build of clustray",
-    )
+    /// `CLUSTRAY_BACKEND_BVH` makes a device exactly when the feature `bvh` is on, and is
+    /// `CLUSTRAY_ERROR_UNSUPPORTED` otherwise; an unknown value is an invalid argument.
+    #[test]
+    fn the_bvh_device_needs_its_feature() {
+        let made = BackendKind::new(CLUSTRAY_BACKEND_BVH, 1);
+        assert_eq!(made.is_ok(), cfg!(feature = "bvh"));
+        if let Err(e) = made {
+            assert_eq!(e.code, CLUSTRAY_ERROR_UNSUPPORTED);
+            assert_eq!(
+                e.message,
+                "backend CLUSTRAY_BACKEND_BVH is not available in this build of clustray"
+            );
+        }
+        let e = BackendKind::new(7, 1).err().expect("7 is no backend");
+        assert_eq!(e.code, super::super::error::CLUSTRAY_ERROR_INVALID_ARGUMENT);
+    }
 }
-// ---- end of BVH WIRING POINT -----------------------------------------------------------------

@@ -18,6 +18,13 @@ use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// `--backend`'s default: every backend of this build (the BVH needs the cargo feature `bvh`).
+#[cfg(feature = "bvh")]
+const DEFAULT_BACKENDS: &str = "embree,bvh";
+/// `--backend`'s default: every backend of this build (the BVH needs the cargo feature `bvh`).
+#[cfg(not(feature = "bvh"))]
+const DEFAULT_BACKENDS: &str = "embree";
+
 /// Arguments of `clustray bench`.
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -63,7 +70,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',')]
     pub ladder: Vec<PathBuf>,
     /// Backends to compare, comma-separated: embree, bvh.
-    #[arg(long, value_delimiter = ',', default_value = "embree,bvh")]
+    #[arg(long, value_delimiter = ',', default_value = DEFAULT_BACKENDS)]
     pub backend: Vec<String>,
     /// Cluster shape of every backend's clustered order.
     #[command(flatten)]
@@ -198,6 +205,11 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
     for b in &a.backend {
         let k = BackendKind::parse(b)
             .ok_or_else(|| CliError::usage(format!("--backend {b}: expected embree or bvh")))?;
+        if !k.choice().available() {
+            return Err(CliError::usage(format!(
+                "--backend {b}: this clustray was built without the cargo feature `bvh`"
+            )));
+        }
         if !backends.contains(&k) {
             backends.push(k);
         }

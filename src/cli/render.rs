@@ -180,7 +180,8 @@ pub(crate) fn parse_build_quality(s: Option<&str>) -> Result<Option<BuildQuality
 }
 
 /// The backend `--backend` names, in the mode `--embree-mode` or `--bvh-mode` gives (both
-/// checked whichever backend is named); a usage error naming the flag otherwise.
+/// checked whichever backend is named); a usage error naming the flag otherwise, and for the
+/// BVH in a build without the cargo feature `bvh`.
 pub(crate) fn backend_choice(a: &RenderArgs) -> Result<BackendChoice, CliError> {
     let embree_mode = EmbreeMode::parse(&a.embree_mode).ok_or_else(|| {
         CliError::usage(format!(
@@ -194,7 +195,7 @@ pub(crate) fn backend_choice(a: &RenderArgs) -> Result<BackendChoice, CliError> 
             a.bvh_mode
         ))
     })?;
-    Ok(match a.backend.as_str() {
+    let choice = match a.backend.as_str() {
         "embree" => BackendChoice::Embree(embree_mode),
         "bvh" => BackendChoice::Bvh(bvh_mode),
         other => {
@@ -202,7 +203,14 @@ pub(crate) fn backend_choice(a: &RenderArgs) -> Result<BackendChoice, CliError> 
                 "--backend {other}: expected embree or bvh"
             )))
         }
-    })
+    };
+    if !choice.available() {
+        return Err(CliError::usage(format!(
+            "--backend {}: this clustray was built without the cargo feature `bvh`",
+            a.backend
+        )));
+    }
+    Ok(choice)
 }
 
 fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
