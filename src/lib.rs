@@ -10,7 +10,7 @@
 //! [`backend::build`], the factory every front end makes its backend with) → [`scene`]
 //! (meshes, materials, loading) → [`cluster`] (ray keys and the ordered stream) → [`render`]
 //! (the depth-by-depth path tracer and its film). [`sky`] and [`image_io`] sit beside them;
-//! [`bench`] measures ray orders on top of all of them. Every fallible call returns
+//! [`bench`](mod@bench) measures ray orders on top of all of them. Every fallible call returns
 //! [`Error`].
 //!
 //! # Example: render a generated scene in cluster order

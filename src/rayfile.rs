@@ -314,7 +314,7 @@ impl fmt::Display for RayFileError {
 
 impl std::error::Error for RayFileError {}
 
-/// Output format of [`write`].
+/// Output format of [`write()`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
     /// The binary format.
