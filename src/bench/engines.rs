@@ -8,8 +8,7 @@
 
 use crate::backend::bvh::{BvhBackend, BvhMode};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
-use crate::backend::{Backend, StreamKind, TraversalStats};
-use crate::bvh::Bvh;
+use crate::backend::{Backend, BackendChoice, StreamKind, TraversalStats};
 use crate::embree::Scene as EmbreeScene;
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
@@ -39,6 +38,24 @@ impl BackendKind {
             "embree" => Some(BackendKind::Embree),
             "bvh" => Some(BackendKind::Bvh),
             _ => None,
+        }
+    }
+
+    /// Every backend this build has, in report order (the BVH needs the cargo feature
+    /// `bvh`).
+    pub fn available() -> Vec<BackendKind> {
+        [BackendKind::Embree, BackendKind::Bvh]
+            .into_iter()
+            .filter(|k| k.choice().available())
+            .collect()
+    }
+
+    /// The factory's choice for this backend in the mode a whole render traces with (Embree
+    /// `auto`, the BVH's cluster walk).
+    pub fn choice(self) -> BackendChoice {
+        match self {
+            BackendKind::Embree => BackendChoice::Embree(EmbreeMode::Auto),
+            BackendKind::Bvh => BackendChoice::Bvh(BvhMode::Cluster),
         }
     }
 }
@@ -149,7 +166,8 @@ pub struct Engines {
 
 impl Engines {
     /// Builds Embree (always: the workload is generated with it) and, when asked, the BVH,
-    /// both at high quality.
+    /// both at high quality. Asking for the BVH in a build without the cargo feature `bvh` is
+    /// [`crate::Error::Unsupported`].
     pub fn build(
         device: &crate::embree::Device,
         mesh: &Mesh,
@@ -170,7 +188,9 @@ impl Engines {
         let embree_build_s = t.elapsed().as_secs_f64();
         let (bvh, bvh_build_s, bpt) = if with_bvh {
             let t = Instant::now();
-            let built = Bvh::build_with(mesh, quality.bvh());
+            // The factory's BVH (no alpha filter: the workload traces the bare mesh), kept
+            // concrete for the counting twin and the build statistics.
+            let built = crate::backend::build_bvh(mesh, quality, None)?;
             let s = t.elapsed().as_secs_f64();
             let bpt = built.stats().bytes_per_triangle;
             let isa = built.isa();

@@ -18,6 +18,13 @@ use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// `--backend`'s default: every backend of this build (the BVH needs the cargo feature `bvh`).
+#[cfg(feature = "bvh")]
+const DEFAULT_BACKENDS: &str = "embree,bvh";
+/// `--backend`'s default: every backend of this build (the BVH needs the cargo feature `bvh`).
+#[cfg(not(feature = "bvh"))]
+const DEFAULT_BACKENDS: &str = "embree";
+
 /// Arguments of `clustray bench`.
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -63,7 +70,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',')]
     pub ladder: Vec<PathBuf>,
     /// Backends to compare, comma-separated: embree, bvh.
-    #[arg(long, value_delimiter = ',', default_value = "embree,bvh")]
+    #[arg(long, value_delimiter = ',', default_value = DEFAULT_BACKENDS)]
     pub backend: Vec<String>,
     /// Cluster shape of every backend's clustered order.
     #[command(flatten)]
@@ -198,6 +205,11 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
     for b in &a.backend {
         let k = BackendKind::parse(b)
             .ok_or_else(|| CliError::usage(format!("--backend {b}: expected embree or bvh")))?;
+        if !k.choice().available() {
+            return Err(CliError::usage(format!(
+                "--backend {b}: this clustray was built without the cargo feature `bvh`"
+            )));
+        }
         if !backends.contains(&k) {
             backends.push(k);
         }
@@ -492,9 +504,7 @@ fn bench_render(
     cluster: ClusterParams,
     bvh_cluster: ClusterParams,
 ) -> Result<(), CliError> {
-    use clustray::backend::bvh::{BvhBackend, BvhMode};
-    use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
-    use clustray::backend::Backend;
+    use clustray::backend::Factory;
     use clustray::render::RenderSettings;
     let say = |s: &str| {
         if !a.quiet {
@@ -515,22 +525,20 @@ fn bench_render(
     };
     base.validate().map_err(CliError::setting)?;
     let (scene, _) = load_bench_scene(a, path)?;
-    let device = Device::new().map_err(|e| CliError::failed(e.to_string()))?;
     let mut reports = Vec::new();
     for &kind in backends {
+        // The Embree device starts outside the timed build, as it always has.
+        let factory = Factory::new(kind.choice()).map_err(CliError::from_lib)?;
         let t = Instant::now();
-        let (backend, shape): (Box<dyn Backend>, ClusterParams) = match kind {
-            BackendKind::Embree => (
-                Box::new(
-                    EmbreeBackend::new(&device, &scene.mesh, EmbreeMode::Auto)
-                        .map_err(|e| CliError::failed(e.to_string()))?,
-                ),
-                cluster,
-            ),
-            BackendKind::Bvh => (
-                Box::new(BvhBackend::new(&scene.mesh, BvhMode::Cluster)),
-                bvh_cluster,
-            ),
+        // The bare mesh, without the scene's alpha cut-outs, at high quality: what `bench
+        // --render` has always timed (`clustray render` applies the cut-outs).
+        let backend = factory
+            .build_mesh(&scene.mesh, None, BuildQuality::High)
+            .map_err(CliError::from_lib)?
+            .backend;
+        let shape = match kind {
+            BackendKind::Embree => cluster,
+            BackendKind::Bvh => bvh_cluster,
         };
         say(&format!(
             "built {} in {:.2} s",
