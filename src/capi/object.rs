@@ -119,6 +119,20 @@ pub(crate) unsafe fn scene_ref<'a>(
     Ok(s)
 }
 
+/// Checks the out-parameter `out` (named `name` in the error) and sets it to NULL, so that every
+/// error return leaves NULL behind.
+///
+/// # Safety
+/// `out` is NULL or points to writable storage for one pointer.
+pub(crate) unsafe fn clear_out<T>(out: *mut *mut T, name: &'static str) -> Result<(), Error> {
+    if out.is_null() {
+        return Err(Error::null(name));
+    }
+    // SAFETY: non-NULL, and writable by the caller's contract.
+    unsafe { *out = std::ptr::null_mut() };
+    Ok(())
+}
+
 /// Writes a new reference into an out-parameter.
 pub(crate) fn hand_out<T>(out: *mut *mut T, object: T) {
     // SAFETY: `out` was checked to be non-NULL by the caller and points to writable storage
@@ -145,11 +159,8 @@ pub unsafe extern "C" fn clustray_device_new(
     out_device: *mut *mut clustray_device,
 ) -> clustray_error {
     guard(|| {
-        if out_device.is_null() {
-            return Err(Error::null("out_device"));
-        }
-        // SAFETY: non-NULL, and the caller guarantees it is writable.
-        unsafe { *out_device = std::ptr::null_mut() };
+        // SAFETY: the caller's contract for `out_device`.
+        unsafe { clear_out(out_device, "out_device") }?;
         if threads > MAX_THREADS {
             return Err(Error::invalid(format!(
                 "threads = {threads} must be at most {MAX_THREADS} (0 = one per core)"
@@ -306,11 +317,8 @@ pub unsafe extern "C" fn clustray_scene_new_from_obj(
     out_scene: *mut *mut clustray_scene,
 ) -> clustray_error {
     guard(|| {
-        if out_scene.is_null() {
-            return Err(Error::null("out_scene"));
-        }
-        // SAFETY: non-NULL and writable by the caller's contract.
-        unsafe { *out_scene = std::ptr::null_mut() };
+        // SAFETY: the caller's contract for `out_scene`.
+        unsafe { clear_out(out_scene, "out_scene") }?;
         // SAFETY: the caller's contract.
         let dev = unsafe { device_ref(device, "device") }?;
         if path.is_null() {
@@ -409,11 +417,8 @@ pub unsafe extern "C" fn clustray_scene_new_from_arrays(
     out_scene: *mut *mut clustray_scene,
 ) -> clustray_error {
     guard(|| {
-        if out_scene.is_null() {
-            return Err(Error::null("out_scene"));
-        }
-        // SAFETY: non-NULL and writable by the caller's contract.
-        unsafe { *out_scene = std::ptr::null_mut() };
+        // SAFETY: the caller's contract for `out_scene`.
+        unsafe { clear_out(out_scene, "out_scene") }?;
         // SAFETY: the caller's contract.
         let dev = unsafe { device_ref(device, "device") }?;
         if positions.is_null() {

@@ -1,7 +1,7 @@
 //! Lighting a scene from outside: a constant background or an environment map, and a sun.
 
 use super::error::{clustray_error, guard, Error, CLUSTRAY_ERROR_IO};
-use super::object::{clustray_scene, hand_out, path_from_bytes, scene_ref};
+use super::object::{clear_out, clustray_scene, hand_out, path_from_bytes, scene_ref};
 use super::types::clustray_sky;
 use crate::sky::{BackgroundSpec, EnvMapSpec, Sky, SkyError, SkySpec, SunSpec};
 use glam::Vec3;
@@ -105,11 +105,8 @@ pub unsafe extern "C" fn clustray_scene_new_with_sky(
     out_scene: *mut *mut clustray_scene,
 ) -> clustray_error {
     guard(|| {
-        if out_scene.is_null() {
-            return Err(Error::null("out_scene"));
-        }
-        // SAFETY: non-NULL and writable by the caller's contract.
-        unsafe { *out_scene = std::ptr::null_mut() };
+        // SAFETY: the caller's contract for `out_scene`.
+        unsafe { clear_out(out_scene, "out_scene") }?;
         // SAFETY: the caller's contract.
         let s = unsafe { scene_ref(scene, "scene") }?;
         if sky.is_null() {
