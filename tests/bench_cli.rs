@@ -42,8 +42,9 @@ fn bench_json_has_the_required_fields() {
     let rays = v["rays"].as_u64().unwrap();
     assert!(rays > 0 && rays <= 6000, "{rays}");
     let results = v["results"].as_array().unwrap();
-    // Embree: 3 modes x 3 orders; BVH: 2 modes x 3 orders.
-    assert_eq!(results.len(), 15);
+    // Embree: 4 modes (single, incoherent and coherent stream, packets of eight) x 3 orders;
+    // BVH: 2 modes x 3 orders.
+    assert_eq!(results.len(), 18);
     let mut baseline = 0;
     for r in results {
         let backend = r["backend"].as_str().unwrap();

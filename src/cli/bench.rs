@@ -530,10 +530,10 @@ fn bench_render(
         // The Embree device starts outside the timed build, as it always has.
         let factory = Factory::new(kind.choice()).map_err(CliError::from_lib)?;
         let t = Instant::now();
-        // The bare mesh, without the scene's alpha cut-outs, at high quality: what `bench
-        // --render` has always timed (`clustray render` applies the cut-outs).
+        // At high quality, with the scene's alpha cut-outs: the renders timed are the ones
+        // `clustray render` makes (before, the cut-outs were left out here).
         let backend = factory
-            .build_mesh(&scene.mesh, None, BuildQuality::High)
+            .build(&scene, BuildQuality::High)
             .map_err(CliError::from_lib)?
             .backend;
         let shape = match kind {
