@@ -193,8 +193,8 @@ impl RenderStats {
         })
     }
 
-    /// Adds a depth's counters to depth `depth`.
-    pub(crate) fn add_depth(&mut self, depth: usize, d: &DepthStats) {
+    /// Adds a depth's counters to depth `depth` (growing the list as needed).
+    pub fn add_depth(&mut self, depth: usize, d: &DepthStats) {
         if self.depths.len() <= depth {
             self.depths.resize(depth + 1, DepthStats::default());
         }

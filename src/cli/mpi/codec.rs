@@ -42,23 +42,21 @@ impl Writer {
         self.u64(s.len() as u64);
         self.bytes.extend_from_slice(s.as_bytes());
     }
-    fn triples_f32(&mut self, v: &[[f32; 3]]) {
+    /// A count, then the triples' 4-byte values, each written by `put`.
+    fn triples<T: Copy>(&mut self, v: &[[T; 3]], put: fn(&mut Self, T)) {
         self.u64(v.len() as u64);
         self.bytes.reserve(v.len() * 12);
         for t in v {
-            for x in t {
-                self.f32(*x);
+            for &x in t {
+                put(self, x);
             }
         }
     }
+    fn triples_f32(&mut self, v: &[[f32; 3]]) {
+        self.triples(v, Self::f32);
+    }
     fn triples_u32(&mut self, v: &[[u32; 3]]) {
-        self.u64(v.len() as u64);
-        self.bytes.reserve(v.len() * 12);
-        for t in v {
-            for x in t {
-                self.u32(*x);
-            }
-        }
+        self.triples(v, Self::u32);
     }
     fn u32s(&mut self, v: &[u32]) {
         self.u64(v.len() as u64);
@@ -121,17 +119,21 @@ impl<'a> Reader<'a> {
         String::from_utf8(self.take(n)?.to_vec())
             .map_err(|_| format!("{} from rank 0 has a bad string", self.what))
     }
-    fn triples_f32(&mut self) -> Result<Vec<[f32; 3]>, String> {
+    /// A count, then that many triples of 4-byte values, each read by `get`.
+    fn triples<T>(
+        &mut self,
+        get: fn(&mut Self) -> Result<T, String>,
+    ) -> Result<Vec<[T; 3]>, String> {
         let n = self.count(12)?;
         (0..n)
-            .map(|_| Ok([self.f32()?, self.f32()?, self.f32()?]))
+            .map(|_| Ok([get(self)?, get(self)?, get(self)?]))
             .collect()
     }
+    fn triples_f32(&mut self) -> Result<Vec<[f32; 3]>, String> {
+        self.triples(Self::f32)
+    }
     fn triples_u32(&mut self) -> Result<Vec<[u32; 3]>, String> {
-        let n = self.count(12)?;
-        (0..n)
-            .map(|_| Ok([self.u32()?, self.u32()?, self.u32()?]))
-            .collect()
+        self.triples(Self::u32)
     }
     fn u32s(&mut self) -> Result<Vec<u32>, String> {
         let n = self.count(4)?;
@@ -560,11 +562,8 @@ impl RankStats {
         t.passes += s.passes;
         t.seconds += s.seconds;
         t.film_s += s.film_s;
-        if t.depths.len() < s.depths.len() {
-            t.depths.resize(s.depths.len(), DepthStats::default());
-        }
-        for (a, d) in t.depths.iter_mut().zip(&s.depths) {
-            add_depth(a, d);
+        for (i, d) in s.depths.iter().enumerate() {
+            t.add_depth(i, d);
         }
     }
 
@@ -637,17 +636,6 @@ impl RankStats {
             stats,
         })
     }
-}
-
-/// Adds depth counters (`DepthStats::add` is the library's own).
-pub fn add_depth(a: &mut DepthStats, d: &DepthStats) {
-    a.rays += d.rays;
-    a.shadow_rays += d.shadow_rays;
-    a.clusters += d.clusters;
-    a.max_cluster = a.max_cluster.max(d.max_cluster);
-    a.order_s += d.order_s;
-    a.trace_s += d.trace_s;
-    a.shade_s += d.shade_s;
 }
 
 #[cfg(test)]

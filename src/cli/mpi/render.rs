@@ -471,13 +471,8 @@ fn gather(
     for r in &per_rank {
         stats.passes += r.stats.passes;
         stats.film_s += r.stats.film_s / n;
-        if stats.depths.len() < r.stats.depths.len() {
-            stats
-                .depths
-                .resize(r.stats.depths.len(), Default::default());
-        }
-        for (a, d) in stats.depths.iter_mut().zip(&r.stats.depths) {
-            codec::add_depth(a, d);
+        for (i, d) in r.stats.depths.iter().enumerate() {
+            stats.add_depth(i, d);
         }
     }
     // Stage seconds as in one process: per thread, here averaged over the ranks too.
