@@ -10,31 +10,13 @@
 mod common;
 
 use clustray::backend::embree::EmbreeMode;
-use clustray::cluster::Order;
-use clustray::render::{render, Control, RenderSettings};
 
 #[test]
 fn cornell_box_matches_mitsuba_per_8x8_block() {
     let (w, h) = (64u32, 64u32);
     let scene = common::cornell();
     let be = common::embree(&scene, EmbreeMode::Auto);
-    let runs: Vec<Vec<glam::Vec3>> = (0..8)
-        .map(|seed| {
-            let s = RenderSettings {
-                width: w,
-                height: h,
-                spp: 128,
-                max_depth: 8,
-                order: Order::Clustered,
-                seed,
-                ..Default::default()
-            };
-            render(&scene, &be, &s, &mut Control::default())
-                .unwrap()
-                .0
-                .beauty_mean()
-        })
-        .collect();
+    let runs = common::reference::seed_runs(&scene, &be, w, h);
     common::reference::assert_matches_reference(
         &runs,
         w,

@@ -6,8 +6,6 @@
 
 mod common;
 
-use clustray::cluster::Order;
-use clustray::render::{render, Control, RenderSettings};
 use clustray::scene::AlphaMask;
 
 #[test]
@@ -20,23 +18,7 @@ fn textured_cornell_box_matches_mitsuba_per_8x8_block_on_both_backends() {
     );
     let backends = common::alpha_backends(&scene);
     for (_, be) in &backends {
-        let runs: Vec<Vec<glam::Vec3>> = (0..8)
-            .map(|seed| {
-                let s = RenderSettings {
-                    width: w,
-                    height: h,
-                    spp: 128,
-                    max_depth: 8,
-                    order: Order::Clustered,
-                    seed,
-                    ..Default::default()
-                };
-                render(&scene, be.as_ref(), &s, &mut Control::default())
-                    .unwrap()
-                    .0
-                    .beauty_mean()
-            })
-            .collect();
+        let runs = common::reference::seed_runs(&scene, be.as_ref(), w, h);
         eprintln!("{}:", be.name());
         common::reference::assert_matches_reference(
             &runs,

@@ -9,9 +9,35 @@
 //! edge of a directly seen light (a reference pixel brighter than 1, partly covered by a much
 //! brighter emitter) get 15%.
 
+use clustray::backend::Backend;
+use clustray::cluster::Order;
 use clustray::image_io::read_exr;
+use clustray::render::{render, Control, RenderSettings};
+use clustray::scene::Scene;
 use glam::Vec3;
 use std::path::Path;
+
+/// The eight renders (seeds 0..8, 128 spp, depth 8, clustered order) whose mean is compared
+/// with a reference: `w` x `h` beauty images, row-major.
+pub fn seed_runs(scene: &Scene, backend: &dyn Backend, w: u32, h: u32) -> Vec<Vec<Vec3>> {
+    (0..8)
+        .map(|seed| {
+            let s = RenderSettings {
+                width: w,
+                height: h,
+                spp: 128,
+                max_depth: 8,
+                order: Order::Clustered,
+                seed,
+                ..Default::default()
+            };
+            render(scene, backend, &s, &mut Control::default())
+                .unwrap()
+                .0
+                .beauty_mean()
+        })
+        .collect()
+}
 
 /// Asserts that the mean of `runs` (one image per seed, `w` x `h`, row-major) matches the
 /// reference EXR at `reference` per 8x8 block; returns the worst block's error as a fraction
