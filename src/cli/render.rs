@@ -356,6 +356,12 @@ fn stats_json(
         "mrays_per_s": stats.total_rays() as f64 / stats.seconds.max(1e-9) / 1e6,
         "max_rss_bytes": peak_rss(),
         "depths": depths,
+        "auto_probe": stats.auto_probe.map(|p| serde_json::json!({
+            "pixels": p.pixels,
+            "generation_ns_per_ray": p.generation_ns_per_ray,
+            "clustered_ns_per_ray": p.clustered_ns_per_ray,
+            "chosen": p.chosen.as_str(),
+        })),
     });
     serde_json::to_string_pretty(&v).unwrap_or_default()
 }
@@ -429,6 +435,15 @@ fn print_summary(
         sh * 1e3,
         stats.passes
     );
+    if let Some(p) = &stats.auto_probe {
+        outln!(
+            "auto: measured the first {} pixels alternately in generation order {:.1} ns/ray, clustered {:.1} ns/ray; rendered the rest {}",
+            p.pixels,
+            p.generation_ns_per_ray,
+            p.clustered_ns_per_ray,
+            p.chosen.as_str()
+        );
+    }
     outln!("wrote {}", a.out.display());
     if let Some(e) = &a.exr {
         outln!("wrote {}", e.display());

@@ -71,12 +71,49 @@ pub fn render(
 /// cluster): the sums of every pixel are the same bits whichever range it is rendered in, so
 /// pieces rendered apart and put together in ordinal order ([`film_from_pixel_sums`]) give the
 /// image [`render`] gives.
+///
+/// In `auto` order, a large render measures its first pass in both orders and renders the rest
+/// in the faster ([`super::auto`]); the pixel sums are the same bits either way.
 pub fn render_pixels(
     scene: &crate::scene::Scene,
     backend: &dyn Backend,
     settings: &RenderSettings,
     pixels: std::ops::Range<usize>,
     control: &mut Control,
+) -> Result<(Vec<PixelSum>, RenderStats), Error> {
+    settings.validate()?;
+    if settings.order == Order::Auto && pixels.start <= pixels.end {
+        let per_pass = settings.paths_per_pass()?;
+        let probe = super::auto::probe_pixels(
+            scene.mesh.triangle_count(),
+            pixels.len(),
+            settings.spp,
+            per_pass,
+        );
+        if let Some(probe) = probe {
+            return super::auto::render_probed(scene, backend, settings, pixels, probe, control);
+        }
+    }
+    render_range(
+        scene,
+        backend,
+        settings,
+        pixels,
+        control,
+        &mut PassState::default(),
+    )
+}
+
+/// [`render_pixels`] with `auto` resolved by the static rule ([`Order::resolve`]); passes
+/// (not pixel-order batches) reuse the buffers of `st`, which a caller rendering several
+/// ranges keeps, so only its first range pays for their pages.
+pub(super) fn render_range(
+    scene: &crate::scene::Scene,
+    backend: &dyn Backend,
+    settings: &RenderSettings,
+    pixels: std::ops::Range<usize>,
+    control: &mut Control,
+    st: &mut PassState,
 ) -> Result<(Vec<PixelSum>, RenderStats), Error> {
     settings.validate()?;
     let all = settings.width as usize * settings.height as usize;
@@ -213,12 +250,11 @@ pub fn render_pixels(
             d.shade_s /= th;
         }
     } else {
-        let mut st = PassState::default();
         for pass in 0..passes {
             let first = base + pass as u64 * per_pass;
             let last = (first + per_pass).min(end);
             let n = last - first;
-            shared.run_pass(&mut st, first, last, false, &mut |d, ds, live| {
+            shared.run_pass(st, first, last, false, &mut |d, ds, live| {
                 stats.add_depth(d, ds);
                 control.report((first - base + n - live as u64) as f64 / items as f64);
                 if control.cancelled() {

@@ -178,6 +178,9 @@ pub struct RenderStats {
     pub film_s: f64,
     /// The order the render traced its secondary rays in.
     pub order: Order,
+    /// What `auto` measured before choosing it, when the render was large enough to measure
+    /// ([`super::auto`]).
+    pub auto_probe: Option<super::auto::AutoProbe>,
 }
 
 impl RenderStats {
@@ -199,5 +202,16 @@ impl RenderStats {
             self.depths.resize(depth + 1, DepthStats::default());
         }
         self.depths[depth].add(d);
+    }
+
+    /// Adds the counters, passes and seconds of another render's stats (a part of the same
+    /// image) to these; the order and probe stay.
+    pub fn absorb(&mut self, o: &RenderStats) {
+        for (d, ds) in o.depths.iter().enumerate() {
+            self.add_depth(d, ds);
+        }
+        self.passes += o.passes;
+        self.seconds += o.seconds;
+        self.film_s += o.film_s;
     }
 }

@@ -628,6 +628,8 @@ impl RankStats {
             seconds: head[2],
             film_s: head[4],
             order: order_of(head[5] as u8).ok_or_else(bad)?,
+            // A rank's own `auto` measurement stays on the rank.
+            auto_probe: None,
         };
         Ok(RankStats {
             units: head[0] as usize,
@@ -728,6 +730,7 @@ mod tests {
             seconds: 1.5,
             film_s: 0.01,
             order: Order::Generation,
+            auto_probe: None,
         };
         a.add(256, &s);
         a.add(128, &s);
