@@ -18,7 +18,7 @@ Subcommands:
       disagrees.
 
 Scene conversion (Mitsuba's OBJ loader ignores MTL files): the OBJ is split per material
-(scripts/mitsuba_reference.py), each part a shape with a two-sided Lambert BSDF from `Kd` and,
+(scripts/mitsuba_scene.py), each part a shape with a two-sided Lambert BSDF from `Kd` and,
 where `Ke` > 0, a one-sided area emitter on the side its counter-clockwise winding faces, as
 clustray does. Conventions matched to clustray: box pixel filter, pinhole camera with vertical
 fov, black environment (no Mitsuba emitter), Mitsuba `max_depth` = clustray `--max-depth` + 1
@@ -34,7 +34,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -53,11 +52,11 @@ def cmd_render(a):
     dr.set_thread_count(a.threads)
     sys.path.insert(0, HERE)
     sys.dont_write_bytecode = True  # no __pycache__ in scripts/
-    from mitsuba_reference import parse_mtl, split_obj
+    from mitsuba_scene import parse_mtl, scene_dict, sidecar, split_obj
 
     t_import = time.perf_counter() - t0
 
-    side = tomllib.load(open(a.scene[:-4] + ".toml", "rb"))
+    side = sidecar(a.scene)
     cam = side["camera"]
     env = side.get("environment", [0.0, 0.0, 0.0])
     if max(env) > 0:
@@ -66,30 +65,9 @@ def cmd_render(a):
     with tempfile.TemporaryDirectory() as tmp:
         files, mtl = split_obj(a.scene, tmp)
         mats = parse_mtl(mtl)
-        scene = {
-            "type": "scene",
-            "integrator": {
-                "type": "path",
-                "max_depth": a.max_depth + 1,
-                "rr_depth": a.rr_depth,
-            },
-            "sensor": {
-                "type": "perspective",
-                "fov": cam["fov"],
-                "fov_axis": "y",
-                "to_world": mi.ScalarTransform4f().look_at(
-                    origin=cam["position"], target=cam["target"], up=cam["up"]
-                ),
-                "film": {
-                    "type": "hdrfilm",
-                    "width": side["width"],
-                    "height": side["height"],
-                    "rfilter": {"type": "box"},
-                    "pixel_format": "rgb",
-                },
-                "sampler": {"type": "independent", "sample_count": a.spp},
-            },
-        }
+        scene = scene_dict(
+            cam, side["width"], side["height"], a.spp, a.max_depth, rr_depth=a.rr_depth
+        )
         for name, f in files.items():
             m = mats[name]
             shape = {

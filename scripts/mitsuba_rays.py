@@ -18,7 +18,9 @@ import mitsuba as mi
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from mitsuba_reference import SCENE, split_obj  # noqa: E402
+sys.dont_write_bytecode = True  # no __pycache__ in scripts/
+from mitsuba_scene import CORNELL_BOX as SCENE  # noqa: E402
+from mitsuba_scene import split_obj  # noqa: E402
 from write_rays import write_rays  # noqa: E402
 
 
