@@ -3,9 +3,9 @@
 
 mod common;
 
-use clustray::backend::bvh::{BvhBackend, BvhMode};
+use clustray::backend::bvh::BvhMode;
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
-use clustray::backend::{Backend, BuildQuality, StreamKind};
+use clustray::backend::{build, Backend, BackendChoice, BuildQuality, StreamKind};
 use clustray::cluster::Order;
 use clustray::embree::Device;
 use clustray::ray::{Ray, RayHit};
@@ -262,16 +262,15 @@ fn cut_out_holes_let_closest_hit_and_shadow_rays_through_in_every_query_kind() {
             ),
         ));
     }
+    // The BVH as every front end builds it: the factory, with the scene's alpha mask and the
+    // instruction set `CLUSTRAY_ISA` names now.
     for mode in [BvhMode::Single, BvhMode::Cluster] {
-        engines.push((
-            format!("bvh {mode:?}"),
-            Box::new(BvhBackend::with_filter(
-                &scene.mesh,
-                mode,
-                BuildQuality::Low,
-                alpha.clone(),
-            )),
-        ));
+        let choice = BackendChoice::Bvh(mode);
+        if !choice.available() {
+            continue;
+        }
+        let built = build(&scene, choice, BuildQuality::Low).expect("bvh backend");
+        engines.push((format!("bvh {mode:?}"), built.backend));
     }
     // Rays straight down -z on a grid over the quads: x < 0 is the holes' half.
     let mut rays = Vec::new();

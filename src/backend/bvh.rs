@@ -53,7 +53,12 @@ pub struct BvhBackend {
 }
 
 impl BvhBackend {
-    /// Builds the BVH over `mesh` (in parallel) for the given mode; counters off.
+    /// Builds the BVH over `mesh` (in parallel) for the given mode; counters off; no hit
+    /// filter; its kernels on [`crate::bvh::Isa::configured`] (`CLUSTRAY_ISA` as read once per
+    /// process). The backends the command line, the benchmarks and the C ABI trace come from
+    /// [`super::factory`] instead, which applies the scene's alpha cut-outs and reads
+    /// `CLUSTRAY_ISA` at every build: use it (or [`BvhBackend::from_bvh`] over
+    /// [`super::build_bvh`]) for a filtered tree.
     pub fn new(mesh: &Mesh, mode: BvhMode) -> Self {
         Self::from_bvh(Bvh::build(mesh), mode)
     }
@@ -61,19 +66,6 @@ impl BvhBackend {
     /// [`BvhBackend::new`] with a build quality.
     pub fn with_quality(mesh: &Mesh, mode: BvhMode, quality: super::BuildQuality) -> Self {
         Self::from_bvh(Bvh::build_with(mesh, quality.bvh()), mode)
-    }
-
-    /// [`BvhBackend::with_quality`] with a test every candidate hit must pass (alpha
-    /// cut-outs, tested in the leaves).
-    pub fn with_filter(
-        mesh: &Mesh,
-        mode: BvhMode,
-        quality: super::BuildQuality,
-        filter: Option<std::sync::Arc<dyn crate::ray::HitFilter>>,
-    ) -> Self {
-        let mut bvh = Bvh::build_with(mesh, quality.bvh());
-        bvh.set_hit_filter(filter);
-        Self::from_bvh(bvh, mode)
     }
 
     /// A backend over an already built BVH.
