@@ -194,7 +194,6 @@ mod tests {
         assert!(matches!(p.chosen, Order::Generation | Order::Clustered));
         // Every pixel rendered once: the rays of a pixel-order render.
         assert_eq!(stats.total_rays(), plain.total_rays());
-        drop(control);
         assert!(seen.windows(2).all(|w| w[0] <= w[1]), "progress went back");
         assert_eq!(seen.last().copied(), Some(1.0));
         assert!(seen.first().is_some_and(|&f| f < 0.1));
