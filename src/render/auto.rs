@@ -6,7 +6,8 @@
 //! another (32 MiB L3, AVX2) the same render was 9-11% slower (BENCHMARKS.md). No static rule
 //! gets both right, but every order gives the same bits, so a render with many passes can
 //! afford to ask: it renders its first [`PROBE_PASSES`] passes alternately in pixel order and
-//! clustered, and the rest in the order that took less wall-clock time per ray traced. Nothing
+//! clustered, and the rest in the order that took less wall-clock time per ray traced
+//! (clustered by a margin, [`CLUSTERED_MARGIN`]). Nothing
 //! is rendered twice; the cost is the measured passes that ran in the slower order, at most
 //! 4/[`PROBE_MIN_PASSES`] of the render. Renders too small to afford it use the static rule
 //! ([`Order::resolve`]). A measurement on the first passes alone (the top of the image) was
@@ -52,6 +53,13 @@ pub fn probe_pixels(triangles: usize, pixels: usize, spp: u32, per_pass: usize) 
         && pixels / pass_pixels >= PROBE_MIN_PASSES)
         .then_some(pass_pixels)
 }
+
+/// Clustered order must measure this much faster per ray to be chosen: pixel order needs less
+/// memory and scales better with threads, and on a noisy machine the passes of one order can
+/// measure a few percent apart by chance (renders on the same machine: 1280x720, 40 spp,
+/// 3M triangles, pixel order and clustered 42.4 s / 42.7 s in one run, 45.5 s / 40.2 s in the
+/// next).
+pub const CLUSTERED_MARGIN: f64 = 1.05;
 
 /// Passes `auto` measures, alternating pixel order and clustered order from the first.
 pub const PROBE_PASSES: usize = 8;
@@ -109,7 +117,7 @@ pub(super) fn render_probed(
     // Neighbouring passes see much the same part of the image, but not the same rays: compare
     // time per ray traced.
     let per_ray = |i: usize| seconds[i] / rays[i].max(1) as f64;
-    let chosen = if per_ray(1) < per_ray(0) {
+    let chosen = if per_ray(1) * CLUSTERED_MARGIN < per_ray(0) {
         Order::Clustered
     } else {
         Order::Generation
