@@ -437,7 +437,7 @@ fn print_summary(
     );
     if let Some(p) = &stats.auto_probe {
         outln!(
-            "auto: measured the first {} pixels alternately in generation order {:.1} ns/ray, clustered {:.1} ns/ray; rendered the rest {}",
+            "auto: measured {} pixels in pairs of passes spread over the image, generation order {:.1} ns/ray, clustered {:.1} ns/ray; rendered the rest {}",
             p.pixels,
             p.generation_ns_per_ray,
             p.clustered_ns_per_ray,

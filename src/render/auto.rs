@@ -5,13 +5,12 @@
 //! project's machines (480 MiB L3, AVX-512) a 3M-triangle render was 7% faster clustered, on
 //! another (32 MiB L3, AVX2) the same render was 9-11% slower (BENCHMARKS.md). No static rule
 //! gets both right, but every order gives the same bits, so a render with many passes can
-//! afford to ask: it renders its first [`PROBE_PASSES`] passes alternately in pixel order and
-//! clustered, and the rest in the order that took less wall-clock time per ray traced
-//! (clustered by a margin, [`CLUSTERED_MARGIN`]). Nothing
-//! is rendered twice; the cost is the measured passes that ran in the slower order, at most
+//! afford to ask: at [`PROBE_PAIRS`] places spread over the image it renders one pass in pixel
+//! order and the next clustered, and then every other pixel in the order that took less
+//! wall-clock time per ray traced (clustered by a margin, [`CLUSTERED_MARGIN`]). Nothing is
+//! rendered twice; the cost is the measured passes that ran in the slower order, at most
 //! 4/[`PROBE_MIN_PASSES`] of the render. Renders too small to afford it use the static rule
-//! ([`Order::resolve`]). A measurement on the first passes alone (the top of the image) was
-//! misled: there, paths end early and clustering pays least.
+//! ([`Order::resolve`]).
 
 use super::frame::{render_range, Control, PixelSum};
 use super::settings::{RenderSettings, RenderStats};
@@ -33,7 +32,7 @@ pub const PROBE_MIN_PASSES: usize = 32;
 /// What `auto` measured: wall-clock time per ray traced of the measured passes in each order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AutoProbe {
-    /// Pixels of the measured passes (the first of the range, in tile order).
+    /// Pixels of the measured passes, both orders together.
     pub pixels: usize,
     /// Nanoseconds per ray of the passes rendered in generation (pixel) order.
     pub generation_ns_per_ray: f64,
@@ -61,12 +60,15 @@ pub fn probe_pixels(triangles: usize, pixels: usize, spp: u32, per_pass: usize) 
 /// next).
 pub const CLUSTERED_MARGIN: f64 = 1.05;
 
-/// Passes `auto` measures, alternating pixel order and clustered order from the first.
-pub const PROBE_PASSES: usize = 8;
+/// Places in the image where `auto` measures: at each, one pass in pixel order and the next
+/// in clustered order, so each pair sees much the same part of the image. The places are spread
+/// evenly over the render: the first passes alone (the top of the image in tile order) can be
+/// sky, where paths end early and clustering pays least.
+pub const PROBE_PAIRS: usize = 4;
 
-/// Renders `pixels` in `auto` order, measuring on its first [`PROBE_PASSES`] passes of
-/// `probe` pixels (see the module documentation). Progress runs once from 0 to 1; the stats
-/// hold all the passes.
+/// Renders `pixels` in `auto` order, measuring on [`PROBE_PAIRS`] pairs of passes of `probe`
+/// pixels (see the module documentation). Progress runs once from 0 to 1; the stats hold all
+/// the passes.
 pub(super) fn render_probed(
     scene: &crate::scene::Scene,
     backend: &dyn Backend,
@@ -80,9 +82,12 @@ pub(super) fn render_probed(
     // One pass state for every clustered part, as one clustered render has: its pages are
     // paid for once, not once per measured pass.
     let mut state = PassState::default();
-    let mut part = |range: std::ops::Range<usize>, order, state: &mut PassState| {
+    let mut sums = vec![PixelSum::default(); pixels.len()];
+    let mut stats = RenderStats::default();
+    let mut done = 0usize;
+    let mut part = |range: std::ops::Range<usize>, order, stats: &mut RenderStats| {
         let share = range.len() as f64 / total;
-        let offset = (range.start - pixels.start) as f64 / total;
+        let offset = done as f64 / total;
         let cancel = control.cancel;
         let outer = &mut control.progress;
         let mut progress = |f: f64| {
@@ -98,36 +103,51 @@ pub(super) fn render_probed(
             order,
             ..settings.clone()
         };
-        render_range(scene, backend, &with, range, &mut sub, state)
+        let (s, st) = render_range(scene, backend, &with, range.clone(), &mut sub, &mut state)?;
+        let at = range.start - pixels.start;
+        sums[at..at + s.len()].copy_from_slice(&s);
+        done += range.len();
+        stats.absorb(&st);
+        Ok::<RenderStats, Error>(st)
     };
-    let mut sums = Vec::with_capacity(pixels.len());
-    let mut stats = RenderStats::default();
+    // Where the pairs start: evenly spread, whole passes apart.
+    let passes = pixels.len() / probe;
+    let pairs: Vec<usize> = (0..PROBE_PAIRS)
+        .map(|j| pixels.start + j * passes / PROBE_PAIRS * probe)
+        .collect();
     // Seconds and rays of the measured passes in each order: [generation, clustered].
     let mut seconds = [0.0f64; 2];
     let mut rays = [0u64; 2];
-    let probed_end = (pixels.start + PROBE_PASSES * probe).min(pixels.end);
-    for (k, first) in (pixels.start..probed_end).step_by(probe).enumerate() {
-        let order = [Order::Generation, Order::Clustered][k % 2];
-        let (s, st) = part(first..(first + probe).min(probed_end), order, &mut state)?;
-        seconds[k % 2] += st.seconds;
-        rays[k % 2] += st.total_rays();
-        sums.extend(s);
-        stats.absorb(&st);
+    for &p in &pairs {
+        for (k, order) in [Order::Generation, Order::Clustered]
+            .into_iter()
+            .enumerate()
+        {
+            let first = p + k * probe;
+            let st = part(first..first + probe, order, &mut stats)?;
+            seconds[k] += st.seconds;
+            rays[k] += st.total_rays();
+        }
     }
-    // Neighbouring passes see much the same part of the image, but not the same rays: compare
-    // time per ray traced.
+    // The two passes of a pair see neighbouring pixels, not the same rays: compare time per
+    // ray traced.
     let per_ray = |i: usize| seconds[i] / rays[i].max(1) as f64;
     let chosen = if per_ray(1) * CLUSTERED_MARGIN < per_ray(0) {
         Order::Clustered
     } else {
         Order::Generation
     };
-    let (s, rest) = part(probed_end..pixels.end, chosen, &mut state)?;
-    sums.extend(s);
-    stats.absorb(&rest);
+    // The pixels between the pairs, in the order chosen.
+    let mut from = pixels.start;
+    for p in pairs.iter().copied().chain([pixels.end]) {
+        if p > from {
+            part(from..p, chosen, &mut stats)?;
+        }
+        from = (p + 2 * probe).min(pixels.end);
+    }
     stats.order = chosen;
     stats.auto_probe = Some(AutoProbe {
-        pixels: probed_end - pixels.start,
+        pixels: 2 * PROBE_PAIRS * probe,
         generation_ns_per_ray: per_ray(0) * 1e9,
         clustered_ns_per_ray: per_ray(1) * 1e9,
         chosen,
@@ -196,7 +216,7 @@ mod tests {
         .expect("pixel-order render");
         assert!(sums == want, "the measured render changed the image");
         let p = stats.auto_probe.expect("the probe is reported");
-        assert_eq!(p.pixels, PROBE_PASSES * 32);
+        assert_eq!(p.pixels, 2 * PROBE_PAIRS * 32);
         assert!(p.generation_ns_per_ray > 0.0 && p.clustered_ns_per_ray > 0.0);
         assert_eq!(stats.order, p.chosen);
         assert!(matches!(p.chosen, Order::Generation | Order::Clustered));
