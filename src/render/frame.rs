@@ -159,7 +159,9 @@ pub(super) fn render_range(
     };
     let mut sums = vec![PixelSum::default(); pixels.len()];
     let bounds = scene.mesh.bounds();
+    let camera_unit = camera_unit(spp, per_pass);
     let shared = Shared {
+        camera_unit,
         scene,
         lights: &lights,
         backend,
@@ -175,16 +177,23 @@ pub(super) fn render_range(
         // its rays and samples stay in cache, all batches in one parallel loop (no thread waits
         // for another's batch). Cancellation is checked after every depth of every batch;
         // progress is reported by the calling thread after each batch it runs.
-        let batch = (BATCH_PATHS as u64 / spp).max(1) * spp;
-        let batch = batch.min(per_pass);
-        let batches = items.div_ceil(batch) as usize;
+        // Batches lie on one grid of the whole image's samples, whatever the range, so a
+        // range's camera rays go to the backend in the same streams as in a whole render
+        // (Embree's coherent streams can break a tie between two triangles differently when a
+        // ray travels with other rays).
+        let batch = camera_unit;
+        let b0 = base / batch;
+        let batches = (end.div_ceil(batch) - b0) as usize;
+        let span = |b: usize| {
+            let k = b0 + b as u64;
+            ((k * batch).max(base), ((k + 1) * batch).min(end))
+        };
         stats.passes = batches;
         let pool = std::sync::Mutex::new(Vec::<PassState>::new());
         let cancel = control.cancel;
         let lens: Vec<usize> = (0..batches)
             .map(|b| {
-                let first = b as u64 * batch;
-                let last = (first + batch).min(items);
+                let (first, last) = span(b);
                 ((last - first) / spp) as usize
             })
             .collect();
@@ -200,8 +209,7 @@ pub(super) fn render_range(
                 if cancel.is_some_and(|c| c()) {
                     return Err(Error::Cancelled);
                 }
-                let first = base + b as u64 * batch;
-                let last = (first + batch).min(base + items);
+                let (first, last) = span(b);
                 let mut st = pool
                     .lock()
                     .ok()
@@ -277,6 +285,14 @@ pub(super) fn render_range(
 
 /// Paths of one pixel-order batch: its rays, samples and sums stay within L2.
 const BATCH_PATHS: usize = 4096;
+
+/// Samples per camera-ray stream, in every order: a pixel-order batch (whole pixels), at most a
+/// pass. Streams start at multiples of it in the render's sample numbers.
+fn camera_unit(spp: u64, per_pass: u64) -> u64 {
+    ((BATCH_PATHS as u64 / spp).max(1) * spp)
+        .min(per_pass)
+        .max(1)
+}
 
 /// One pixel's sums over its samples, kept in tile order during the render.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -56,6 +56,9 @@ pub(super) struct Shared<'a> {
     pub(super) bounds: &'a crate::scene::Aabb,
     pub(super) tiles: TileOrder,
     pub(super) seed_key: u64,
+    /// Samples per camera-ray stream; streams start at its multiples in the render's sample
+    /// numbers, so every order and range traces the same camera streams.
+    pub(super) camera_unit: u64,
 }
 
 /// One pass's buffers and sample accumulators, reused from pass to pass.
@@ -102,6 +105,7 @@ impl Shared<'_> {
             settings: s,
             camera: self.camera,
             bounds: self.bounds,
+            camera_unit: self.camera_unit,
         };
         let mut depth = 0u32;
         let mut live = n;
@@ -202,6 +206,7 @@ struct PassCtx<'a> {
     settings: &'a RenderSettings,
     camera: &'a Camera,
     bounds: &'a crate::scene::Aabb,
+    camera_unit: u64,
 }
 
 #[inline]
@@ -243,14 +248,7 @@ impl PassCtx<'_> {
         let t0 = Instant::now();
         let camera_units: Vec<Cluster>;
         let units: &[Cluster] = if depth == 0 {
-            let step = s.cluster.max_cluster.max(1) as usize;
-            camera_units = (0..n)
-                .step_by(step)
-                .map(|st| Cluster {
-                    start: st as u32,
-                    len: (n - st).min(step) as u32,
-                })
-                .collect();
+            camera_units = camera_streams(self.cx.first, n, self.camera_unit);
             &camera_units
         } else {
             let kb = KeyBuilder::new(&s.cluster, self.bounds, n);
@@ -465,6 +463,24 @@ impl PassCtx<'_> {
                 .push(RayHit::new(Ray::new(org, dir, 0.0, f32::INFINITY, path)));
         }
     }
+}
+
+/// The camera-ray streams of a pass of `n` samples from sample `first`: cut at the multiples
+/// of `unit` in the render's sample numbers.
+fn camera_streams(first: u64, n: usize, unit: u64) -> Vec<Cluster> {
+    let unit = unit.max(1);
+    let mut out = Vec::new();
+    let mut at = 0u64;
+    while (at as usize) < n {
+        let next = ((first + at) / unit + 1) * unit - first;
+        let end = next.min(n as u64);
+        out.push(Cluster {
+            start: at as u32,
+            len: (end - at) as u32,
+        });
+        at = end;
+    }
+    out
 }
 
 /// Traces one work unit of closest-hit records the way its order calls for: camera rays as a
