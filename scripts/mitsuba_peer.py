@@ -52,7 +52,7 @@ def cmd_render(a):
     dr.set_thread_count(a.threads)
     sys.path.insert(0, HERE)
     sys.dont_write_bytecode = True  # no __pycache__ in scripts/
-    from mitsuba_scene import parse_mtl, scene_dict, sidecar, split_obj
+    from mitsuba_scene import add_shapes, diffuse, parse_mtl, scene_dict, sidecar, split_obj
 
     t_import = time.perf_counter() - t0
 
@@ -68,20 +68,7 @@ def cmd_render(a):
         scene = scene_dict(
             cam, side["width"], side["height"], a.spp, a.max_depth, rr_depth=a.rr_depth
         )
-        for name, f in files.items():
-            m = mats[name]
-            shape = {
-                "type": "obj",
-                "filename": f,
-                "face_normals": True,
-                "bsdf": {
-                    "type": "twosided",
-                    "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": m["Kd"]}},
-                },
-            }
-            if max(m["Ke"]) > 0:
-                shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": m["Ke"]}}
-            scene[name] = shape
+        add_shapes(scene, files, mats, lambda m: {"type": "twosided", "bsdf": diffuse(m["Kd"])})
         loaded = mi.load_dict(scene)
     t_load = time.perf_counter() - t1
 

@@ -3,10 +3,14 @@ mitsuba_textured.py, mitsuba_rays.py, mitsuba_peer.py), and the camera and integ
 
 Mitsuba's OBJ loader ignores MTL files, so a scene is split here into one OBJ per material
 (`split_obj`, read back by Mitsuba's own loader) and its MTL read into a dict per material
-(`parse_mtl`); each script turns those into shapes and BSDFs its own way. Pure Python: imports
-Mitsuba only inside `scene_dict`, so a script may set its variant (and time its import) first.
+(`parse_mtl`); each script picks the BSDFs of its shapes (`add_shapes`), and the two reference
+renders share their command line and render (`reference_args`, `render_reference`). Pure
+Python: imports Mitsuba only inside `scene_dict` and `render_reference`, so a script may set its
+variant (and time its import) first.
 """
+import argparse
 import os
+import tempfile
 import tomllib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -142,3 +146,48 @@ def scene_dict(cam, width, height, spp, max_depth, rr_depth=None):
             "sampler": {"type": "independent", "sample_count": spp},
         },
     }
+
+
+def reference_args():
+    """The command line the reference renders share: `OUT.exr`, `--spp` (4096), `--size` (64)
+    and `--max-depth` (8, clustray's); a script adds its own options after these."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out")
+    ap.add_argument("--spp", type=int, default=4096)
+    ap.add_argument("--size", type=int, default=64)
+    ap.add_argument("--max-depth", type=int, default=8)
+    return ap
+
+
+def diffuse(rgb):
+    """A Lambertian BSDF of constant reflectance `rgb`."""
+    return {"type": "diffuse", "reflectance": {"type": "rgb", "value": rgb}}
+
+
+def add_shapes(scene, files, mats, bsdf):
+    """Adds to the scene dict `scene` one shape per material file of `split_obj` (`files`),
+    named after its material in `mats` (`parse_mtl`): face normals, the BSDF `bsdf(material)`
+    and, where `Ke` > 0, a one-sided area emitter of radiance `Ke` on the winding's front."""
+    for name, f in files.items():
+        m = mats[name]
+        shape = {"type": "obj", "filename": f, "face_normals": True, "bsdf": bsdf(m)}
+        if max(m["Ke"]) > 0:
+            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": m["Ke"]}}
+        scene[name] = shape
+
+
+def render_reference(obj_path, a, bsdf, texcoords=False):
+    """Renders the scene `obj_path` with its sidecar's camera into `a.out` (square, `a.size`
+    pixels, `a.spp` samples, clustray's `a.max_depth`), a shape per material with
+    `bsdf(material)` (`add_shapes`; texture coordinates kept with `texcoords`), and says so.
+    Call after `mi.set_variant`."""
+    import mitsuba as mi
+
+    cam = sidecar(obj_path)["camera"]
+    with tempfile.TemporaryDirectory() as tmp:
+        files, mtl = split_obj(obj_path, tmp, texcoords=texcoords)
+        scene = scene_dict(cam, a.size, a.size, a.spp, a.max_depth)
+        add_shapes(scene, files, parse_mtl(mtl), bsdf)
+        img = mi.render(mi.load_dict(scene))
+        mi.util.write_bitmap(a.out, img)
+    print("wrote", a.out)

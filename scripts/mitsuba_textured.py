@@ -13,64 +13,51 @@ and `max_depth` as in scripts/mitsuba_reference.py (both from mitsuba_scene.scen
 Usage: python3 scripts/mitsuba_textured.py [--spp 4096] [--size 64] [--max-depth 8]
            [--variant scalar_rgb] OUT.exr
 """
-import argparse
 import os
 import sys
-import tempfile
 
 import mitsuba as mi
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.dont_write_bytecode = True  # no __pycache__ in scripts/
 from mitsuba_scene import CORNELL_TEXTURED as SCENE  # noqa: E402
-from mitsuba_scene import parse_mtl, scene_dict, sidecar, split_obj  # noqa: E402
+from mitsuba_scene import reference_args, render_reference  # noqa: E402
+
+
+def bsdf(m):
+    """The material `m`'s two-sided Lambert BSDF: `map_Kd` (bilinear, repeating) or `Kd` as
+    reflectance, under a `mask` of opacity `map_d` where it has one."""
+    if "map_Kd" in m:
+        reflectance = {
+            "type": "bitmap",
+            "filename": m["map_Kd"],
+            "filter_type": "bilinear",
+            "wrap_mode": "repeat",
+        }
+    else:
+        reflectance = {"type": "rgb", "value": m["Kd"]}
+    bsdf = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
+    if "map_d" in m:
+        bsdf = {
+            "type": "mask",
+            "opacity": {
+                "type": "bitmap",
+                "filename": m["map_d"],
+                "raw": True,
+                "filter_type": "bilinear",
+                "wrap_mode": "repeat",
+            },
+            "bsdf": bsdf,
+        }
+    return bsdf
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("out")
-    ap.add_argument("--spp", type=int, default=4096)
-    ap.add_argument("--size", type=int, default=64)
-    ap.add_argument("--max-depth", type=int, default=8)
+    ap = reference_args()
     ap.add_argument("--variant", default="scalar_rgb")
     a = ap.parse_args()
     mi.set_variant(a.variant)
-    cam = sidecar(SCENE)["camera"]
-    with tempfile.TemporaryDirectory() as tmp:
-        files, mtl = split_obj(SCENE, tmp, texcoords=True)
-        mats = parse_mtl(mtl)
-        scene = scene_dict(cam, a.size, a.size, a.spp, a.max_depth)
-        for name, f in files.items():
-            m = mats[name]
-            if "map_Kd" in m:
-                reflectance = {
-                    "type": "bitmap",
-                    "filename": m["map_Kd"],
-                    "filter_type": "bilinear",
-                    "wrap_mode": "repeat",
-                }
-            else:
-                reflectance = {"type": "rgb", "value": m["Kd"]}
-            bsdf = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": reflectance}}
-            if "map_d" in m:
-                bsdf = {
-                    "type": "mask",
-                    "opacity": {
-                        "type": "bitmap",
-                        "filename": m["map_d"],
-                        "raw": True,
-                        "filter_type": "bilinear",
-                        "wrap_mode": "repeat",
-                    },
-                    "bsdf": bsdf,
-                }
-            shape = {"type": "obj", "filename": f, "face_normals": True, "bsdf": bsdf}
-            if max(m["Ke"]) > 0:
-                shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": m["Ke"]}}
-            scene[name] = shape
-        img = mi.render(mi.load_dict(scene))
-        mi.util.write_bitmap(a.out, img)
-    print("wrote", a.out)
+    render_reference(SCENE, a, bsdf, texcoords=True)
 
 
 if __name__ == "__main__":
