@@ -292,6 +292,39 @@ pub(crate) unsafe fn slice_out<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(p as *mut MaybeUninit<T>, n) })
 }
 
+/// The body of `clustray_trace` and `clustray_occluded`: checks and borrows the scene, the `n`
+/// rays and the `n` outputs (named `out_name` in errors), in that order, then runs `batch`.
+///
+/// # Safety
+/// `scene` is NULL or a live scene; `rays` points to `n` readable rays and `out` to `n`
+/// writable `T`s (they must not overlap); `opts` is NULL or readable.
+unsafe fn batch_call<T>(
+    scene: *const clustray_scene,
+    rays: *const clustray_ray,
+    out: *mut T,
+    out_name: &str,
+    n: usize,
+    opts: *const clustray_trace_options,
+    batch: fn(
+        &clustray_scene,
+        &[clustray_ray],
+        &mut [MaybeUninit<T>],
+        Option<&clustray_trace_options>,
+    ) -> Result<(), Error>,
+) -> clustray_error {
+    guard(|| {
+        // SAFETY: the caller's contract, for each pointer.
+        let s = unsafe { scene_ref(scene, "scene") }?;
+        // SAFETY: as above.
+        let rays = unsafe { slice_in(rays, n, "rays") }?;
+        // SAFETY: as above.
+        let out = unsafe { slice_out(out, n, out_name) }?;
+        // SAFETY: NULL or a readable options struct.
+        let opts = unsafe { opts.as_ref() };
+        batch(s, rays, out, opts)
+    })
+}
+
 /// Fills `*opts` with the default trace options: clustered order, seed 0, and the default
 /// cluster shape (all three knobs 0: 45-degree direction cells, 8 origin cells per axis,
 /// clusters of at most 4096 rays).
@@ -335,17 +368,8 @@ pub unsafe extern "C" fn clustray_trace(
     n: usize,
     opts: *const clustray_trace_options,
 ) -> clustray_error {
-    guard(|| {
-        // SAFETY: the caller's contract, for each pointer.
-        let s = unsafe { scene_ref(scene, "scene") }?;
-        // SAFETY: as above.
-        let rays = unsafe { slice_in(rays, n, "rays") }?;
-        // SAFETY: as above.
-        let hits = unsafe { slice_out(hits, n, "hits") }?;
-        // SAFETY: NULL or a readable options struct.
-        let opts = unsafe { opts.as_ref() };
-        trace_batch(s, rays, hits, opts)
-    })
+    // SAFETY: the caller's contract, passed on.
+    unsafe { batch_call(scene, rays, hits, "hits", n, opts, trace_batch) }
 }
 
 /// Occlusion of each of `n` rays: `occluded[i]` is 1 if any surface lies on `rays[i]` within
@@ -363,17 +387,8 @@ pub unsafe extern "C" fn clustray_occluded(
     n: usize,
     opts: *const clustray_trace_options,
 ) -> clustray_error {
-    guard(|| {
-        // SAFETY: the caller's contract, for each pointer.
-        let s = unsafe { scene_ref(scene, "scene") }?;
-        // SAFETY: as above.
-        let rays = unsafe { slice_in(rays, n, "rays") }?;
-        // SAFETY: as above.
-        let occluded = unsafe { slice_out(occluded, n, "occluded") }?;
-        // SAFETY: NULL or a readable options struct.
-        let opts = unsafe { opts.as_ref() };
-        occluded_batch(s, rays, occluded, opts)
-    })
+    // SAFETY: the caller's contract, passed on.
+    unsafe { batch_call(scene, rays, occluded, "occluded", n, opts, occluded_batch) }
 }
 
 #[cfg(test)]
