@@ -145,6 +145,21 @@ pub fn octant(d: Vec3) -> u32 {
         | u32::from(d.z.is_sign_negative()) << 2
 }
 
+/// One step of Skilling's transform at bit `q` (a power of two) for axis `i`: inverts the low
+/// bits of `x[0]` where `x[i]` has bit `q`, else exchanges them between `x[0]` and `x[i]`. Its
+/// own inverse: [`hilbert3`] and the tests' inverse run it in opposite orders.
+#[inline]
+fn hilbert_exchange(x: &mut [u32; 3], i: usize, q: u32) {
+    let p = q - 1;
+    if x[i] & q != 0 {
+        x[0] ^= p;
+    } else {
+        let t = (x[0] ^ x[i]) & p;
+        x[0] ^= t;
+        x[i] ^= t;
+    }
+}
+
 /// Index of cell `c` (each coordinate below `2^bits`, `bits` at most 10) along the 3D Hilbert
 /// curve over the `2^bits`-cube (Skilling's transpose algorithm): consecutive indices are
 /// face-adjacent cells, which a Morton curve's jumps are not.
@@ -157,15 +172,8 @@ pub fn hilbert3(c: [u32; 3], bits: u32) -> u32 {
     // Inverse undo.
     let mut q = m;
     while q > 1 {
-        let p = q - 1;
         for i in 0..3 {
-            if x[i] & q != 0 {
-                x[0] ^= p;
-            } else {
-                let t = (x[0] ^ x[i]) & p;
-                x[0] ^= t;
-                x[i] ^= t;
-            }
+            hilbert_exchange(&mut x, i, q);
         }
         q >>= 1;
     }
@@ -292,15 +300,8 @@ mod tests {
         x[0] ^= t;
         let mut q = 2;
         while q != n {
-            let p = q - 1;
             for i in (0..3).rev() {
-                if x[i] & q != 0 {
-                    x[0] ^= p;
-                } else {
-                    let t = (x[0] ^ x[i]) & p;
-                    x[0] ^= t;
-                    x[i] ^= t;
-                }
+                hilbert_exchange(&mut x, i, q);
             }
             q <<= 1;
         }
