@@ -19,7 +19,7 @@ pub struct StreamInfo {
 }
 
 /// One (backend, mode, order, threads) row.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct ComboResult {
     /// `embree` or `bvh`.
     pub backend: String,

@@ -240,15 +240,7 @@ mod tests {
             ratio_trace_only: 0.0,
             order_share: 1.0,
             clusters: 5,
-            nodes_per_ray: None,
-            node_fetches_per_ray: None,
-            tris_per_ray: None,
-            instructions_per_ray: None,
-            cache_references_per_ray: None,
-            cache_misses_per_ray: None,
-            llc_read_misses_per_ray: None,
-            classes: None,
-            entries_per_class: None,
+            ..ComboResult::default()
         }
     }
 
