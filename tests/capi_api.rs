@@ -60,6 +60,29 @@ unsafe impl Send for Scene {}
 unsafe impl Sync for Scene {}
 
 impl Scene {
+    /// `clustray_render` of this scene with `o` into `rgba` (its length passed as the buffer's),
+    /// without layers or AOVs.
+    ///
+    /// # Safety
+    /// The pointers in `o` (the cancel flag, the progress callback's data) are NULL or valid
+    /// for the call.
+    unsafe fn render_into(&self, o: &clustray_render_options, rgba: &mut [f32]) -> clustray_error {
+        // SAFETY: a live scene; `rgba.len()` writable floats; layers and AOVs NULL; `o` by the
+        // caller's contract.
+        unsafe {
+            clustray_render(
+                self.0,
+                o,
+                rgba.as_mut_ptr(),
+                rgba.len(),
+                null_mut(),
+                0,
+                null_mut(),
+                0,
+            )
+        }
+    }
+
     fn obj(device: &Device, path: &Path) -> Scene {
         let p = CString::new(path.to_str().unwrap()).unwrap();
         let mut s = null_mut();
@@ -800,18 +823,7 @@ fn render_fills_rgba_and_layers() {
     let mut random = vec![0f32; n];
     let o2 = small_render(CLUSTRAY_ORDER_RANDOM);
     // SAFETY: buffer of n floats; layers NULL.
-    ok(unsafe {
-        clustray_render(
-            scene.0,
-            &o2,
-            random.as_mut_ptr(),
-            n,
-            null_mut(),
-            0,
-            null_mut(),
-            0,
-        )
-    });
+    ok(unsafe { scene.render_into(&o2, &mut random) });
     assert_eq!(
         rgba.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
         random.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
@@ -824,18 +836,7 @@ fn render_fills_rgba_and_layers() {
     assert_eq!(o3.camera.position, [278.0, 273.0, -800.0]);
     let mut same = vec![0f32; n];
     // SAFETY: buffer of n floats.
-    ok(unsafe {
-        clustray_render(
-            scene.0,
-            &o3,
-            same.as_mut_ptr(),
-            n,
-            null_mut(),
-            0,
-            null_mut(),
-            0,
-        )
-    });
+    ok(unsafe { scene.render_into(&o3, &mut same) });
     assert_eq!(same, rgba);
 }
 
@@ -850,16 +851,7 @@ fn render_rejects_bad_sizes_and_options() {
     // SAFETY: the lengths passed never exceed the buffers.
     unsafe {
         assert_eq!(
-            clustray_render(
-                scene.0,
-                &o,
-                rgba.as_mut_ptr(),
-                n - 1,
-                null_mut(),
-                0,
-                null_mut(),
-                0
-            ),
+            scene.render_into(&o, &mut rgba[..n - 1]),
             CLUSTRAY_ERROR_BUFFER_TOO_SMALL
         );
         assert!(
@@ -885,31 +877,13 @@ fn render_rejects_bad_sizes_and_options() {
         let mut bad = o;
         bad.width = 0;
         assert_eq!(
-            clustray_render(
-                scene.0,
-                &bad,
-                rgba.as_mut_ptr(),
-                n,
-                null_mut(),
-                0,
-                null_mut(),
-                0
-            ),
+            scene.render_into(&bad, &mut rgba),
             CLUSTRAY_ERROR_INVALID_ARGUMENT
         );
         let mut bad = o;
         bad.spp = 0;
         assert_eq!(
-            clustray_render(
-                scene.0,
-                &bad,
-                rgba.as_mut_ptr(),
-                n,
-                null_mut(),
-                0,
-                null_mut(),
-                0
-            ),
+            scene.render_into(&bad, &mut rgba),
             CLUSTRAY_ERROR_INVALID_ARGUMENT
         );
         assert!(last_message().contains("spp"), "{}", last_message());
@@ -918,44 +892,17 @@ fn render_rejects_bad_sizes_and_options() {
         bad.camera.fov_y_deg = 200.0;
         bad.camera.target = [0.0, 0.0, -1.0];
         assert_eq!(
-            clustray_render(
-                scene.0,
-                &bad,
-                rgba.as_mut_ptr(),
-                n,
-                null_mut(),
-                0,
-                null_mut(),
-                0
-            ),
+            scene.render_into(&bad, &mut rgba),
             CLUSTRAY_ERROR_INVALID_ARGUMENT
         );
         assert!(last_message().contains("fov"), "{}", last_message());
         bad.use_camera = 2;
         assert_eq!(
-            clustray_render(
-                scene.0,
-                &bad,
-                rgba.as_mut_ptr(),
-                n,
-                null_mut(),
-                0,
-                null_mut(),
-                0
-            ),
+            scene.render_into(&bad, &mut rgba),
             CLUSTRAY_ERROR_INVALID_ARGUMENT
         );
         // The array scene is lit by its white environment: not black.
-        ok(clustray_render(
-            scene.0,
-            &o,
-            rgba.as_mut_ptr(),
-            n,
-            null_mut(),
-            0,
-            null_mut(),
-            0,
-        ));
+        ok(scene.render_into(&o, &mut rgba));
         assert!(rgba.chunks(4).any(|p| p[0] > 0.1));
     }
 }
@@ -1000,18 +947,7 @@ fn render_reports_progress_and_stops_when_cancelled() {
     c.cancel = flag.as_ptr();
     let mut untouched = vec![-3f32; n];
     // SAFETY: buffer of n floats; the flag outlives the call.
-    let e = unsafe {
-        clustray_render(
-            scene.0,
-            &c,
-            untouched.as_mut_ptr(),
-            n,
-            null_mut(),
-            0,
-            null_mut(),
-            0,
-        )
-    };
+    let e = unsafe { scene.render_into(&c, &mut untouched) };
     assert_eq!(e, CLUSTRAY_ERROR_CANCELLED, "{}", last_message());
     assert!(last_message().contains("cancel"), "{}", last_message());
     assert!(untouched.iter().all(|&v| v == -3.0));
@@ -1031,18 +967,7 @@ fn render_reports_progress_and_stops_when_cancelled() {
                 flag.store(1, Ordering::Relaxed);
             });
             // SAFETY: buffer of the stated length; the flag outlives the call.
-            unsafe {
-                clustray_render(
-                    scene.0,
-                    &big,
-                    out.as_mut_ptr(),
-                    out.len(),
-                    null_mut(),
-                    0,
-                    null_mut(),
-                    0,
-                )
-            }
+            unsafe { scene.render_into(&big, &mut out) }
         });
         assert_eq!(e, CLUSTRAY_ERROR_CANCELLED, "{}", last_message());
         assert!(out.iter().all(|&v| v == -3.0));
@@ -1099,18 +1024,7 @@ fn render_rgb(scene: &Scene, o: &clustray_render_options) -> Vec<[f32; 3]> {
     let n = (o.width * o.height * 4) as usize;
     let mut rgba = vec![f32::NAN; n];
     // SAFETY: a buffer of n floats; no layers or AOVs.
-    ok(unsafe {
-        clustray_render(
-            scene.0,
-            o,
-            rgba.as_mut_ptr(),
-            n,
-            null_mut(),
-            0,
-            null_mut(),
-            0,
-        )
-    });
+    ok(unsafe { scene.render_into(o, &mut rgba) });
     rgba.chunks(4).map(|p| [p[0], p[1], p[2]]).collect()
 }
 
@@ -1277,18 +1191,7 @@ fn render_shows_the_scenes_textures_and_cut_outs() {
         let scene = Scene::obj(dev, file);
         let mut rgba = vec![f32::NAN; n];
         // SAFETY: a buffer of n floats; layers and AOVs NULL.
-        ok(unsafe {
-            clustray_render(
-                scene.0,
-                &o,
-                rgba.as_mut_ptr(),
-                n,
-                null_mut(),
-                0,
-                null_mut(),
-                0,
-            )
-        });
+        ok(unsafe { scene.render_into(&o, &mut rgba) });
         rgba
     };
     let lib_backends = common::alpha_backends(&scene);
