@@ -108,6 +108,46 @@ fn assert_one_warning(
     );
 }
 
+/// [`assert_parse_error`] of the strict load of `name`.
+#[track_caller]
+fn assert_strict_error(name: &str, line: usize, needle: &str) {
+    assert_parse_error(strict(name), &bad(name), line, needle);
+}
+
+/// Loads `name` with `load` ([`strict`] or [`lenient`]), asserts that it has `triangles`
+/// triangles and [`assert_one_warning`] of `kind` about it at `line` containing `needle`.
+#[track_caller]
+fn loads_with_one_warning(
+    load: fn(&str) -> Result<Scene, SceneError>,
+    name: &str,
+    triangles: usize,
+    kind: WarningKind,
+    line: usize,
+    needle: &str,
+) -> Scene {
+    let s = loaded(load, name, triangles);
+    assert_one_warning(&s, kind, &bad(name), Some(line), needle);
+    s
+}
+
+/// Loads `name` with `load` ([`strict`] or [`lenient`]) and asserts that it has `triangles`
+/// triangles.
+#[track_caller]
+fn loaded(load: fn(&str) -> Result<Scene, SceneError>, name: &str, triangles: usize) -> Scene {
+    let s = load(name).unwrap();
+    assert_eq!(s.mesh.triangle_count(), triangles);
+    s
+}
+
+/// The diffuse colour of each triangle's material.
+fn triangle_diffuse(s: &Scene) -> Vec<Vec3> {
+    s.mesh
+        .material_ids
+        .iter()
+        .map(|&m| s.materials[m as usize].diffuse)
+        .collect()
+}
+
 fn total_area(s: &Scene) -> f32 {
     (0..s.mesh.triangle_count())
         .map(|t| s.mesh.triangle_area(t))
@@ -132,27 +172,23 @@ fn tmpdir(name: &str) -> PathBuf {
 #[test]
 fn empty_file_has_no_triangles() {
     for f in [strict, lenient] {
-        assert_empty(f("empty.obj"), &bad("empty.obj"), "no faces");
-        assert_empty(
-            f("comments_only.obj"),
-            &bad("comments_only.obj"),
-            "no faces",
-        );
-        assert_empty(
-            f("vertices_only.obj"),
-            &bad("vertices_only.obj"),
-            "no faces",
-        );
+        for name in ["empty.obj", "comments_only.obj", "vertices_only.obj"] {
+            assert_empty(f(name), &bad(name), "no faces");
+        }
     }
 }
 
 #[test]
 fn truncated_last_line_is_reported() {
-    let p = bad("truncated.obj");
-    assert_parse_error(strict("truncated.obj"), &p, 5, "may be truncated");
-    let s = lenient("truncated.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(&s, WarningKind::BadVertex, &p, Some(5), "truncated");
+    assert_strict_error("truncated.obj", 5, "may be truncated");
+    loads_with_one_warning(
+        lenient,
+        "truncated.obj",
+        1,
+        WarningKind::BadVertex,
+        5,
+        "truncated",
+    );
 }
 
 #[test]
@@ -250,15 +286,7 @@ fn utf16_and_utf32_are_refused_with_advice() {
 
 #[test]
 fn latin1_bytes_in_comments_and_names_are_fine() {
-    let s = strict("latin1.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(
-        &s,
-        WarningKind::NotUtf8,
-        &bad("latin1.obj"),
-        Some(1),
-        "2 lines",
-    );
+    loads_with_one_warning(strict, "latin1.obj", 1, WarningKind::NotUtf8, 1, "2 lines");
 }
 
 #[test]
@@ -269,8 +297,7 @@ fn line_endings_bom_comments_and_syntax_variants() {
         assert!(warnings(&s).is_empty(), "{name}: {:?}", s.warnings);
     }
     // trailing comments, w, vertex colours, one-value vt, v/vt/vn, line continuation
-    let s = strict("syntax_variants.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
+    let s = loaded(strict, "syntax_variants.obj", 2);
     assert!(warnings(&s).is_empty(), "{:?}", s.warnings);
     let mut ys: Vec<f32> = s.mesh.positions.iter().map(|p| p[1]).collect();
     ys.sort_by(f32::total_cmp);
@@ -283,36 +310,34 @@ fn line_endings_bom_comments_and_syntax_variants() {
 
 #[test]
 fn out_of_range_index_strict_error_lenient_drops_the_face() {
-    let p = bad("index_out_of_range.obj");
-    assert_parse_error(
-        strict("index_out_of_range.obj"),
-        &p,
+    assert_strict_error(
+        "index_out_of_range.obj",
         6,
         "vertex index 9 out of range (4 defined before this line)",
     );
-    let s = lenient("index_out_of_range.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
-    assert_one_warning(&s, WarningKind::IndexOutOfRange, &p, Some(6), "");
+    loads_with_one_warning(
+        lenient,
+        "index_out_of_range.obj",
+        2,
+        WarningKind::IndexOutOfRange,
+        6,
+        "",
+    );
 }
 
 #[test]
 fn zero_index_strict_error_lenient_drops_the_face() {
-    let p = bad("index_zero.obj");
-    assert_parse_error(
-        strict("index_zero.obj"),
-        &p,
+    assert_strict_error(
+        "index_zero.obj",
         4,
         "vertex index 0 (OBJ indices start at 1)",
     );
-    let s = lenient("index_zero.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(&s, WarningKind::IndexZero, &p, Some(4), "");
+    loads_with_one_warning(lenient, "index_zero.obj", 1, WarningKind::IndexZero, 4, "");
 }
 
 #[test]
 fn negative_relative_indices_work() {
-    let s = strict("negative_indices.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
+    let s = loaded(strict, "negative_indices.obj", 2);
     assert!(warnings(&s).is_empty());
     let t0 = s.mesh.triangle(0);
     let t1 = s.mesh.triangle(1);
@@ -330,21 +355,18 @@ fn negative_relative_indices_work() {
 #[test]
 fn relative_and_huge_indices_out_of_range_never_panic() {
     // tobj would index with wrapped-around values here (overflow panic in debug builds).
-    assert_parse_error(
-        strict("negative_index_out_of_range.obj"),
-        &bad("negative_index_out_of_range.obj"),
+    assert_strict_error(
+        "negative_index_out_of_range.obj",
         4,
         "vertex index -9 out of range (3 defined before this line)",
     );
-    assert_parse_error(
-        strict("texcoord_index_out_of_range.obj"),
-        &bad("texcoord_index_out_of_range.obj"),
+    assert_strict_error(
+        "texcoord_index_out_of_range.obj",
         5,
         "texture coordinate index -99 out of range in '1/-99'",
     );
-    assert_parse_error(
-        strict("normal_index_huge.obj"),
-        &bad("normal_index_huge.obj"),
+    assert_strict_error(
+        "normal_index_huge.obj",
         5,
         "normal index 6148914691236517206 out of range",
     );
@@ -363,23 +385,17 @@ fn relative_and_huge_indices_out_of_range_never_panic() {
 
 #[test]
 fn malformed_face_vertex() {
-    assert_parse_error(
-        strict("bad_face_token.obj"),
-        &bad("bad_face_token.obj"),
-        4,
-        "bad face vertex '1/1/1/1'",
-    );
+    assert_strict_error("bad_face_token.obj", 4, "bad face vertex '1/1/1/1'");
 }
 
 #[test]
 fn faces_with_fewer_than_three_vertices_are_ignored_with_a_warning() {
-    let s = strict("short_faces.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(
-        &s,
+    loads_with_one_warning(
+        strict,
+        "short_faces.obj",
+        1,
         WarningKind::ShortFace,
-        &bad("short_faces.obj"),
-        Some(4),
+        4,
         "(lines 4, 5)",
     );
 }
@@ -389,8 +405,7 @@ fn faces_with_fewer_than_three_vertices_are_ignored_with_a_warning() {
 
 #[test]
 fn convex_quad_gives_two_triangles() {
-    let s = strict("quad.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
+    let s = loaded(strict, "quad.obj", 2);
     assert_eq!(total_area(&s), 2.0);
     for t in 0..2 {
         assert!(normal(&s, t).abs_diff_eq(Vec3::Z, 1e-6));
@@ -401,15 +416,13 @@ fn convex_quad_gives_two_triangles() {
 fn concave_polygons_are_ear_clipped_not_fanned() {
     // Dart of area 6: a fan from the first vertex would give areas 2 + 8 with one triangle
     // flipped; the correct triangulation has area 6 and both normals +z.
-    let s = strict("concave_quad.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
+    let s = loaded(strict, "concave_quad.obj", 2);
     assert_eq!(total_area(&s), 6.0);
     for t in 0..2 {
         assert!(normal(&s, t).abs_diff_eq(Vec3::Z, 1e-6), "triangle {t}");
     }
     // L-shaped hexagon of area 3 whose first vertex is the reflex one.
-    let s = strict("concave_hexagon.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 4);
+    let s = loaded(strict, "concave_hexagon.obj", 4);
     assert_eq!(total_area(&s), 3.0);
     for t in 0..4 {
         assert!(normal(&s, t).abs_diff_eq(Vec3::Z, 1e-6), "triangle {t}");
@@ -419,13 +432,12 @@ fn concave_polygons_are_ear_clipped_not_fanned() {
 
 #[test]
 fn self_intersecting_polygon_is_fanned_with_a_warning() {
-    let s = strict("self_intersecting.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
-    assert_one_warning(
-        &s,
+    loads_with_one_warning(
+        strict,
+        "self_intersecting.obj",
+        2,
         WarningKind::FanTriangulation,
-        &bad("self_intersecting.obj"),
-        Some(6),
+        6,
         "self-intersecting polygon with 4 vertices",
     );
 }
@@ -440,8 +452,7 @@ fn lines_and_points_only_is_an_error_and_polylines_never_become_triangles() {
         );
     }
     // tobj alone would turn `l 1 2 3 4` into two triangles.
-    let s = strict("triangle_and_polyline.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
+    loaded(strict, "triangle_and_polyline.obj", 1);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -449,18 +460,8 @@ fn lines_and_points_only_is_an_error_and_polylines_never_become_triangles() {
 
 #[test]
 fn bad_numbers_name_the_token_and_line() {
-    assert_parse_error(
-        strict("bad_number_exponent.obj"),
-        &bad("bad_number_exponent.obj"),
-        2,
-        "bad number '1.0e'",
-    );
-    assert_parse_error(
-        strict("bad_number_plus_e.obj"),
-        &bad("bad_number_plus_e.obj"),
-        3,
-        "bad number '3.1+e2'",
-    );
+    assert_strict_error("bad_number_exponent.obj", 2, "bad number '1.0e'");
+    assert_strict_error("bad_number_plus_e.obj", 3, "bad number '3.1+e2'");
     // Only the bad line is counted, not the face that uses its vertex.
     let e = strict("bad_number_plus_e.obj").unwrap_err().to_string();
     assert!(!e.contains("more bad line"), "{e}");
@@ -475,9 +476,8 @@ fn bad_numbers_name_the_token_and_line() {
 #[test]
 fn nan_and_inf_coordinates() {
     let p = bad("nan_vertex.obj");
-    assert_parse_error(strict("nan_vertex.obj"), &p, 4, "non-finite number 'nan'");
-    let s = lenient("nan_vertex.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
+    assert_strict_error("nan_vertex.obj", 4, "non-finite number 'nan'");
+    let s = loaded(lenient, "nan_vertex.obj", 2);
     assert_eq!(
         kinds(&warnings(&s)),
         [
@@ -490,56 +490,36 @@ fn nan_and_inf_coordinates() {
         .positions
         .iter()
         .all(|p| p.iter().all(|x| x.is_finite())));
-    assert_parse_error(
-        strict("inf_vertex.obj"),
-        &bad("inf_vertex.obj"),
-        3,
-        "non-finite number 'inf'",
-    );
+    assert_strict_error("inf_vertex.obj", 3, "non-finite number 'inf'");
     // 1e39 overflows f32 to infinity
-    assert_parse_error(
-        strict("overflowing_coordinate.obj"),
-        &bad("overflowing_coordinate.obj"),
-        3,
-        "non-finite number '1e39'",
-    );
+    assert_strict_error("overflowing_coordinate.obj", 3, "non-finite number '1e39'");
 }
 
 #[test]
 fn enormous_coordinates() {
-    let p = bad("enormous_coordinate.obj");
-    assert_parse_error(
-        strict("enormous_coordinate.obj"),
-        &p,
+    assert_strict_error(
+        "enormous_coordinate.obj",
         4,
         "enormous coordinate '1e20' (|x| > 1e18",
     );
-    let s = lenient("enormous_coordinate.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
+    let s = loaded(lenient, "enormous_coordinate.obj", 1);
     assert_eq!(warnings(&s).len(), 2);
 }
 
 #[test]
 fn vertex_weight_zero() {
-    assert_parse_error(
-        strict("zero_weight.obj"),
-        &bad("zero_weight.obj"),
-        3,
-        "vertex weight w = 0",
-    );
+    assert_strict_error("zero_weight.obj", 3, "vertex weight w = 0");
 }
 
 #[test]
 fn strict_error_lists_the_other_bad_lines_lenient_warns_per_kind() {
     let p = bad("several_problems.obj");
-    assert_parse_error(
-        strict("several_problems.obj"),
-        &p,
+    assert_strict_error(
+        "several_problems.obj",
         5,
         "bad number 'x' (and 3 more bad lines: 8, 10, 11; lenient loading skips them)",
     );
-    let s = lenient("several_problems.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
+    let s = loaded(lenient, "several_problems.obj", 2);
     let at = |kind, line| (kind, p.clone(), Some(line));
     assert_eq!(
         kinds(&warnings(&s)),
@@ -555,21 +535,19 @@ fn strict_error_lists_the_other_bad_lines_lenient_warns_per_kind() {
 
 #[test]
 fn degenerate_triangles_are_dropped_and_counted() {
-    let s = strict("degenerate_triangles.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
-    assert_one_warning(
-        &s,
+    loads_with_one_warning(
+        strict,
+        "degenerate_triangles.obj",
+        1,
         WarningKind::DegenerateTriangle,
-        &bad("degenerate_triangles.obj"),
-        Some(6),
+        6,
         "(lines 6, 8)",
     );
 }
 
 #[test]
 fn unsupported_obj_statements_warn_once_per_kind() {
-    let s = strict("unsupported_statements.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
+    let s = loaded(strict, "unsupported_statements.obj", 1);
     let w = warnings(&s);
     let d = bad("unsupported_statements.obj");
     assert_eq!(
@@ -588,8 +566,7 @@ fn unsupported_obj_statements_warn_once_per_kind() {
 
 #[test]
 fn missing_mtl_is_a_warning_and_faces_are_grey() {
-    let s = strict("missing_mtl.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
+    let s = loaded(strict, "missing_mtl.obj", 1);
     let w = warnings(&s);
     assert_eq!(
         kinds(&w),
@@ -657,21 +634,15 @@ fn unreadable_mtl_is_a_warning() {
 
 #[test]
 fn unknown_usemtl_is_a_warning_with_its_line() {
-    let s = strict("unknown_usemtl.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 2);
-    assert_one_warning(
-        &s,
+    let s = loads_with_one_warning(
+        strict,
+        "unknown_usemtl.obj",
+        2,
         WarningKind::UnknownMaterial,
-        &bad("unknown_usemtl.obj"),
-        Some(8),
+        8,
         "'blue'",
     );
-    let kd: Vec<Vec3> = s
-        .mesh
-        .material_ids
-        .iter()
-        .map(|&m| s.materials[m as usize].diffuse)
-        .collect();
+    let kd = triangle_diffuse(&s);
     assert!(kd.contains(&Vec3::new(1.0, 0.0, 0.0)));
     assert!(kd.contains(&Vec3::splat(0.5)));
 }
@@ -763,19 +734,13 @@ fn unsupported_mtl_statements_warn_once_per_kind() {
 fn two_mtllibs_on_one_line_and_tab_separated_usemtl() {
     let s = strict("two_mtllibs.obj").unwrap();
     assert!(warnings(&s).is_empty(), "{:?}", s.warnings);
-    let kd: Vec<Vec3> = s
-        .mesh
-        .material_ids
-        .iter()
-        .map(|&m| s.materials[m as usize].diffuse)
-        .collect();
+    let kd = triangle_diffuse(&s);
     assert_eq!(kd, vec![Vec3::X, Vec3::Z]);
 }
 
 #[test]
 fn zero_area_emitter_is_dropped_and_scene_has_no_light() {
-    let s = strict("zero_area_emitter.obj").unwrap();
-    assert_eq!(s.mesh.triangle_count(), 1);
+    let s = loaded(strict, "zero_area_emitter.obj", 1);
     assert!(s.emissive_triangles().is_empty());
     let d = bad("zero_area_emitter.obj");
     let w: Vec<&Warning> = s.warnings.iter().collect();
@@ -1162,18 +1127,22 @@ fn write_scene(dir: &Path, obj: &str, mtl: &str) -> PathBuf {
     p
 }
 
+/// The scene in `dir` of [`QUAD`] as two triangles, of materials `a` and `b` of the MTL `mtl`,
+/// loaded strictly.
+fn two_quads(dir: &Path, mtl: &str) -> Scene {
+    let obj = format!("{QUAD}usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n");
+    load_path(&write_scene(dir, &obj, mtl), false).unwrap()
+}
+
 const QUAD: &str = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n";
 
 #[test]
 fn a_missing_texture_is_one_warning_naming_material_and_file() {
     let dir = tmpdir("missing-texture");
-    let obj = format!("{QUAD}usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n");
-    let p = write_scene(
+    let s = two_quads(
         &dir,
-        &obj,
         "newmtl a\nKd 0.3 0.2 0.1\nmap_Kd no such.png\nnewmtl b\nmap_Kd no such.png\n",
     );
-    let s = load_path(&p, false).unwrap();
     let missing = dir.join("no such.png");
     assert_one_warning(
         &s,
@@ -1232,13 +1201,7 @@ fn jpeg_tga_hdr_and_exr_textures_decode() {
     .unwrap();
     // A truncated one is refused with the library's reason.
     std::fs::write(dir.join("broken.exr"), [0x76, 0x2F, 0x31, 0x01, 0, 0]).unwrap();
-    let obj = format!("{QUAD}usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/3 4/4\n");
-    let p = write_scene(
-        &dir,
-        &obj,
-        "newmtl a\nmap_Kd flat.jpg\nmap_Ks two.tga\nnewmtl b\nmap_Kd sky.hdr\nmap_d cut.exr\nmap_Ks broken.exr\n",
-    );
-    let s = load_path(&p, false).unwrap();
+    let s = two_quads(&dir, "newmtl a\nmap_Kd flat.jpg\nmap_Ks two.tga\nnewmtl b\nmap_Kd sky.hdr\nmap_d cut.exr\nmap_Ks broken.exr\n");
     assert_one_warning(
         &s,
         WarningKind::MissingTexture,
