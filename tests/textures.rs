@@ -9,10 +9,45 @@ use clustray::backend::{build, Backend, BackendChoice, BuildQuality, StreamKind}
 use clustray::cluster::Order;
 use clustray::embree::Device;
 use clustray::ray::{Ray, RayHit};
-use clustray::render::{render, Control, RenderSettings};
+use clustray::render::{render, Control, Film, RenderSettings};
 use clustray::scene::{load_obj, AlphaMask, LoadOptions, Scene};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
+
+/// Renders `scene` with `settings(order, max_depth, spp)` on each of
+/// [`common::alpha_backends`] in every ray order, generation order first; calls
+/// `check(backend, order, film)` on each film, and asserts that the other orders give the
+/// generation order's image to the bit.
+fn render_in_every_order(
+    scene: &Scene,
+    max_depth: u32,
+    spp: u32,
+    mut check: impl FnMut(&str, Order, &Film),
+) {
+    for (name, be) in common::alpha_backends(scene) {
+        let mut first: Option<Vec<Vec3>> = None;
+        for order in [Order::Generation, Order::Random, Order::Clustered] {
+            let (film, _) = render(
+                scene,
+                be.as_ref(),
+                &settings(order, max_depth, spp),
+                &mut Control::default(),
+            )
+            .unwrap();
+            check(name, order, &film);
+            let img = film.beauty_mean();
+            match &first {
+                None => first = Some(img),
+                Some(f) => {
+                    let same = f.iter().zip(&img).all(|(a, b)| {
+                        a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)
+                    });
+                    assert!(same, "{name}: {order:?} differs from generation order");
+                }
+            }
+        }
+    }
+}
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("clustray_tex_{name}_{}", std::process::id()));
@@ -132,48 +167,30 @@ fn a_plane_under_a_constant_sky_returns_its_textures_albedo_in_every_order_on_bo
     .unwrap();
     let scene = load_obj(&dir.join("plane.obj"), &LoadOptions::default()).unwrap();
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
-    for (name, be) in common::alpha_backends(&scene) {
-        let mut first: Option<Vec<Vec3>> = None;
-        for order in [Order::Generation, Order::Random, Order::Clustered] {
-            let (film, _) = render(
-                &scene,
-                be.as_ref(),
-                &settings(order, 3, 16),
-                &mut Control::default(),
-            )
-            .unwrap();
-            let img = film.beauty_mean();
-            match &first {
-                None => {
-                    // Lambert under a constant sky of radiance L seen over the whole
-                    // hemisphere: L_o = albedo * L.
-                    for (q, t) in QUADRANTS.iter().zip(texels) {
-                        let want = Vec3::new(srgb(t[0]), srgb(t[1]), srgb(t[2])) * sky;
-                        let got = block_mean(&img, 32, *q);
-                        // 2% of the value, or 1e-3 for the darkest channels (path noise).
-                        let tol = (want * 0.02).max(Vec3::splat(1e-3));
-                        assert!(
-                            (got - want).abs().cmple(tol).all(),
-                            "{name}: quadrant {q:?}: {got} vs {want}"
-                        );
-                    }
-                    // The albedo AOV is the texture's, noise-free.
-                    let alb = film.albedo_mean();
-                    let (q, t) = (QUADRANTS[0], texels[0]);
-                    let want = Vec3::new(srgb(t[0]), srgb(t[1]), srgb(t[2]));
-                    let got = block_mean(&alb, 32, q);
-                    assert!((got - want).abs().max_element() < 1e-4, "{got} vs {want}");
-                    first = Some(img);
-                }
-                Some(f) => {
-                    let same = f.iter().zip(&img).all(|(a, b)| {
-                        a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits)
-                    });
-                    assert!(same, "{name}: {order:?} differs from generation order");
-                }
-            }
+    render_in_every_order(&scene, 3, 16, |name, order, film| {
+        if order != Order::Generation {
+            return;
         }
-    }
+        let img = film.beauty_mean();
+        // Lambert under a constant sky of radiance L seen over the whole
+        // hemisphere: L_o = albedo * L.
+        for (q, t) in QUADRANTS.iter().zip(texels) {
+            let want = Vec3::new(srgb(t[0]), srgb(t[1]), srgb(t[2])) * sky;
+            let got = block_mean(&img, 32, *q);
+            // 2% of the value, or 1e-3 for the darkest channels (path noise).
+            let tol = (want * 0.02).max(Vec3::splat(1e-3));
+            assert!(
+                (got - want).abs().cmple(tol).all(),
+                "{name}: quadrant {q:?}: {got} vs {want}"
+            );
+        }
+        // The albedo AOV is the texture's, noise-free.
+        let alb = film.albedo_mean();
+        let (q, t) = (QUADRANTS[0], texels[0]);
+        let want = Vec3::new(srgb(t[0]), srgb(t[1]), srgb(t[2]));
+        let got = block_mean(&alb, 32, q);
+        assert!((got - want).abs().max_element() < 1e-4, "{got} vs {want}");
+    });
 }
 
 /// A quad with holes (`map_d`: alpha 0 in the image's left half) at z = 0 in front of a quad
@@ -205,35 +222,18 @@ fn cutout_scene(dir: &Path) -> Scene {
 #[test]
 fn an_alpha_cut_quad_shows_the_back_quad_through_its_holes_on_both_backends() {
     let scene = cutout_scene(&tmpdir("cutout"));
-    for (name, be) in common::alpha_backends(&scene) {
-        let mut first: Option<Vec<Vec3>> = None;
-        for order in [Order::Generation, Order::Random, Order::Clustered] {
-            // Depth 0: the camera sees emission only, no noise.
-            let (film, _) = render(
-                &scene,
-                be.as_ref(),
-                &settings(order, 0, 2),
-                &mut Control::default(),
-            )
-            .unwrap();
-            let img = film.beauty_mean();
-            for (i, q) in QUADRANTS.iter().enumerate() {
-                let want = if i % 2 == 0 { Vec3::X } else { Vec3::Y };
-                let got = block_mean(&img, 32, *q);
-                assert!(
-                    (got - want).abs().max_element() < 1e-5,
-                    "{name} {order:?}: quadrant {q:?}: {got} vs {want}"
-                );
-            }
-            match &first {
-                None => first = Some(img),
-                Some(f) => assert!(
-                    f.iter().zip(&img).all(|(a, b)| a == b),
-                    "{name}: {order:?} differs from generation order"
-                ),
-            }
+    // Depth 0: the camera sees emission only, no noise.
+    render_in_every_order(&scene, 0, 2, |name, order, film| {
+        let img = film.beauty_mean();
+        for (i, q) in QUADRANTS.iter().enumerate() {
+            let want = if i % 2 == 0 { Vec3::X } else { Vec3::Y };
+            let got = block_mean(&img, 32, *q);
+            assert!(
+                (got - want).abs().max_element() < 1e-5,
+                "{name} {order:?}: quadrant {q:?}: {got} vs {want}"
+            );
         }
-    }
+    });
 }
 
 #[test]
