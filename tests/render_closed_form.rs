@@ -5,7 +5,7 @@ mod common;
 
 use clustray::backend::embree::EmbreeMode;
 use clustray::cluster::Order;
-use clustray::render::{render, Control, Layer, RenderSettings};
+use clustray::render::{render, Control, Film, Layer, RenderSettings};
 use clustray::scene::{CameraDesc, Material, MaterialKind, Mesh, Scene};
 use glam::Vec3;
 
@@ -34,6 +34,14 @@ fn icosphere(
             .collect(),
         f,
     )
+}
+
+/// The film of `scene` rendered with `settings` on Embree.
+fn render_embree(scene: &Scene, settings: &RenderSettings) -> Film {
+    let be = common::embree(scene, EmbreeMode::Auto);
+    render(scene, &be, settings, &mut Control::default())
+        .unwrap()
+        .0
 }
 
 fn append(mesh: &mut Mesh, (v, f): (Vec<[f32; 3]>, Vec<[u32; 3]>), material: u32) {
@@ -66,7 +74,6 @@ fn white_furnace_converges_to_closed_form() {
         sky: clustray::sky::Sky::black(),
         warnings: vec![],
     };
-    let be = common::embree(&scene, EmbreeMode::Auto);
     let s = RenderSettings {
         width: 16,
         height: 16,
@@ -75,7 +82,7 @@ fn white_furnace_converges_to_closed_form() {
         order: Order::Clustered,
         ..Default::default()
     };
-    let (film, _) = render(&scene, &be, &s, &mut Control::default()).unwrap();
+    let film = render_embree(&scene, &s);
     let img = film.beauty_mean();
     let mean: f32 = img.iter().map(|p| p.x).sum::<f32>() / img.len() as f32;
     let expect = le / (1.0 - albedo) * (1.0 - albedo.powi(65));
@@ -118,6 +125,24 @@ fn cornell_with_sphere(kind: MaterialKind) -> (Scene, Vec3, f32) {
     (scene, c, r)
 }
 
+/// b² - (|o - c|² - `r2`) of the camera rays through the four corners of pixel (`x`, `y`):
+/// positive where the ray meets the sphere of centre `c` and squared radius `r2`.
+fn corner_discriminants(
+    scene: &Scene,
+    (w, h): (u32, u32),
+    (x, y): (u32, u32),
+    c: Vec3,
+    r2: f32,
+) -> [f32; 4] {
+    let cam = clustray::render::camera::Camera::new(&scene.camera, w, h);
+    [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)].map(|(jx, jy)| {
+        let d = cam.direction(x, y, jx, jy);
+        let oc = cam.origin() - c;
+        let b = oc.dot(d);
+        b * b - (oc.length_squared() - r2)
+    })
+}
+
 fn pixel_center_hits_sphere(
     scene: &Scene,
     w: u32,
@@ -127,33 +152,20 @@ fn pixel_center_hits_sphere(
     c: Vec3,
     r: f32,
 ) -> bool {
-    let cam = clustray::render::camera::Camera::new(&scene.camera, w, h);
     // All four corners must see the sphere (robust to jitter).
-    [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+    corner_discriminants(scene, (w, h), (x, y), c, r * r * 0.95)
         .iter()
-        .all(|&(jx, jy)| {
-            let d = cam.direction(x, y, jx, jy);
-            let oc = cam.origin() - c;
-            let b = oc.dot(d);
-            b * b - (oc.length_squared() - r * r * 0.95) > 0.0
-        })
+        .all(|&d| d > 0.0)
 }
 
 fn pixel_misses_sphere(scene: &Scene, w: u32, h: u32, x: u32, y: u32, c: Vec3, r: f32) -> bool {
-    let cam = clustray::render::camera::Camera::new(&scene.camera, w, h);
-    [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+    corner_discriminants(scene, (w, h), (x, y), c, r * r * 1.1)
         .iter()
-        .all(|&(jx, jy)| {
-            let d = cam.direction(x, y, jx, jy);
-            let oc = cam.origin() - c;
-            let b = oc.dot(d);
-            b * b - (oc.length_squared() - r * r * 1.1) < 0.0
-        })
+        .all(|&d| d < 0.0)
 }
 
 fn check_specular_scene(kind: MaterialKind) -> (Vec<Vec3>, Vec<Vec3>, Vec<bool>) {
     let (scene, c, r) = cornell_with_sphere(kind);
-    let be = common::embree(&scene, EmbreeMode::Auto);
     let s = RenderSettings {
         width: 40,
         height: 40,
@@ -161,7 +173,7 @@ fn check_specular_scene(kind: MaterialKind) -> (Vec<Vec3>, Vec<Vec3>, Vec<bool>)
         max_depth: 6,
         ..Default::default()
     };
-    let (film, _) = render(&scene, &be, &s, &mut Control::default()).unwrap();
+    let film = render_embree(&scene, &s);
     let spec = film.layer_mean(Layer::Specular);
     let direct = film.layer_mean(Layer::Direct);
     let indirect = film.layer_mean(Layer::Indirect);
