@@ -1,12 +1,10 @@
 //! `clustray bench` end to end on the Cornell box with tiny sizes: the JSON report parses and
 //! has the report's documented fields; bad parameters exit with status 2.
 
-use serde_json::Value;
-use std::process::Command;
+#[path = "cli_support/mod.rs"]
+mod cli_support;
 
-fn clustray() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_clustray"))
-}
+use cli_support::{command as clustray, stdout_json};
 
 const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell-box.obj");
 
@@ -31,12 +29,7 @@ fn bench_json_has_the_required_fields() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
+    let v = stdout_json(&out);
     assert!(v["scene"].as_str().unwrap().ends_with("cornell-box.obj"));
     assert!(v["triangles"].as_u64().unwrap() > 10);
     let rays = v["rays"].as_u64().unwrap();
@@ -81,46 +74,24 @@ fn bench_json_has_the_required_fields() {
     assert!(sweeps[0]["clusters"].as_u64().unwrap() >= sweeps[1]["clusters"].as_u64().unwrap());
 }
 
+/// `clustray bench` of the Cornell box on 3000 rays, one repetition, quiet, with `extra`.
+fn small_bench(extra: &[&str]) -> std::process::Output {
+    clustray()
+        .args(["bench", SCENE, "--rays", "3000", "--reps", "1", "-q"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn only_and_table_output() {
-    let out = clustray()
-        .args([
-            "bench",
-            SCENE,
-            "--rays",
-            "3000",
-            "--reps",
-            "1",
-            "--threads",
-            "1",
-            "-q",
-            "--only",
-            "clustered,bvh,cluster",
-        ])
-        .output()
-        .unwrap();
+    let out = small_bench(&["--threads", "1", "--only", "clustered,bvh,cluster"]);
     assert!(out.status.success());
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("Mrays/s"), "{table}");
     assert_eq!(table.lines().filter(|l| l.starts_with("bvh")).count(), 1);
     // The cache-profiling baseline: order but trace nothing.
-    let out = clustray()
-        .args([
-            "bench",
-            SCENE,
-            "--rays",
-            "3000",
-            "--reps",
-            "1",
-            "-q",
-            "--only",
-            "random,none",
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = stdout_json(&small_bench(&["--only", "random,none", "--json"]));
     assert!(v["results"].as_array().unwrap().is_empty());
 }
 

@@ -1,30 +1,12 @@
 //! The `clustray render` command as a user runs it.
 
+#[path = "cli_support/mod.rs"]
+mod cli_support;
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn clustray(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_clustray"))
-        .args(args)
-        .output()
-        .expect("run clustray")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn scene() -> String {
-    common::root()
-        .join("scenes/cornell-box.obj")
-        .display()
-        .to_string()
-}
+use cli_support::{clustray, cornell as scene, tmpdir};
+use std::path::Path;
+use std::process::Command;
 
 fn render(dir: &Path, tag: &str, extra: &[&str]) -> (Vec<u8>, Vec<u8>) {
     let png = dir.join(format!("{tag}.png"));

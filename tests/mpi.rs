@@ -5,28 +5,17 @@
 
 #[path = "capi_support/mod.rs"]
 mod capi_support;
+#[path = "cli_support/mod.rs"]
+mod cli_support;
 mod common;
 
+use cli_support::{cornell, tmpdir};
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_clustray");
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn cornell() -> String {
-    common::root()
-        .join("scenes/cornell-box.obj")
-        .display()
-        .to_string()
-}
 
 /// `clustray ARGS` in one process.
 fn one(args: &[String], envs: &[(&str, &str)]) -> Output {

@@ -3,6 +3,10 @@
 //! C ABI records batches; every malformed file of `tests/data/bad/rays_*` is a clear error with
 //! its byte offset (exit status 1, never a panic).
 
+#[path = "cli_support/mod.rs"]
+mod cli_support;
+
+use cli_support::{command as clustray, stdout_json};
 use clustray::capi::*;
 use clustray::rayfile::{self, RayLabel};
 use serde_json::Value;
@@ -11,10 +15,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell-box.obj");
-
-fn clustray() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_clustray"))
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ray_file");
@@ -38,12 +38,7 @@ fn bench_json(extra: &[&str]) -> Value {
         .args(extra)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+    stdout_json(&out)
 }
 
 /// The deterministic figures of a report: streams, and per row its key, clusters and the BVH

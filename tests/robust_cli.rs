@@ -2,27 +2,17 @@
 //! and no temporary file behind; a render too large for one pass is split into passes that give
 //! the same bytes; an image whose film cannot fit in memory is refused up front.
 
+#[path = "cli_support/mod.rs"]
+mod cli_support;
+
+use cli_support::{command as bin, cornell};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_clustray"))
-}
-
-fn cornell() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scenes/cornell-box.obj")
-        .display()
-        .to_string()
-}
-
 /// A fresh, empty directory for one test.
 fn tmpdir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("robust_cli-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("create temp dir");
-    d
+    cli_support::tmpdir(&format!("robust_cli-{name}"))
 }
 
 /// The names of the entries of `dir` (empty when it does not exist).
@@ -191,16 +181,12 @@ fn passes(o: &Output) -> usize {
 #[test]
 fn max_paths_splits_into_passes_with_identical_bytes() {
     let dir = tmpdir("passes");
-    let common = [
-        "--width",
-        "40",
-        "--height",
-        "30",
-        "--spp",
-        "8",
-        "--order",
-        "clustered",
-    ];
+    let small = |order| {
+        [
+            "--width", "40", "--height", "30", "--spp", "8", "--order", order,
+        ]
+    };
+    let common = small("clustered");
     let (a, b) = (dir.join("default.png"), dir.join("split.png"));
     let one = render(&common, &a);
     let mut split_args = common.to_vec();
@@ -216,19 +202,7 @@ fn max_paths_splits_into_passes_with_identical_bytes() {
     assert!(pa == pb, "split render differs from the one-pass render");
     // Pixel order runs many small batches in parallel: the same bytes again.
     let c = dir.join("pixel-order.png");
-    render(
-        &[
-            "--width",
-            "40",
-            "--height",
-            "30",
-            "--spp",
-            "8",
-            "--order",
-            "generation",
-        ],
-        &c,
-    );
+    render(&small("generation"), &c);
     assert!(
         std::fs::read(&c).expect("read") == pa,
         "pixel-order batches differ from the one-pass render"

@@ -6,24 +6,16 @@
 //! overhead it is 0.5 E / pi (a disc, and a delta sun, which only next-event estimation can
 //! find).
 
+#[path = "cli_support/mod.rs"]
+mod cli_support;
 mod common;
 
+use cli_support::clustray;
 use clustray::image_io::{read_exr, PngLook, ToneMap};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn clustray(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_clustray"))
-        .args(args)
-        .output()
-        .expect("run clustray")
-}
 
 fn tmpdir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("sky_cli-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    cli_support::tmpdir(&format!("sky_cli-{name}"))
 }
 
 /// A 200 x 200 plane at y = 0 facing +y, albedo 0.5, no emitter; returns the OBJ path.
