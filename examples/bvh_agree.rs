@@ -12,6 +12,9 @@
 //! Scenes are unzipped from `../shared/scenes` into `target/bvh-scenes`. The generated scene
 //! is the conference room with five bunnies in it (about 1.05M triangles).
 
+#[path = "../tests/bvh_util/cluster_key.rs"]
+mod cluster_key;
+
 use clustray::backend::bvh::{BvhBackend, BvhMode};
 use clustray::backend::embree::{EmbreeBackend, EmbreeMode};
 use clustray::backend::{Backend, StreamKind};
@@ -165,30 +168,9 @@ fn shuffle(r: &mut [RayHit], seed: u64) {
 }
 
 /// Cluster key: cube-map direction cell (`dcells`² per face), then Morton code of the origin
-/// on a 2^`obits` grid over the bounds.
+/// on a 2^`obits` grid over the bounds (the BVH tests' key, of the direction as it is).
 fn key(rh: &RayHit, b: &Aabb, dcells: u32, obits: u32) -> u64 {
-    let d = rh.ray.dir();
-    let a = d.abs();
-    let (face, u, v) = if a.x >= a.y && a.x >= a.z {
-        (if d.x > 0.0 { 0 } else { 1 }, d.y / a.x, d.z / a.x)
-    } else if a.y >= a.z {
-        (if d.y > 0.0 { 2 } else { 3 }, d.x / a.y, d.z / a.y)
-    } else {
-        (if d.z > 0.0 { 4 } else { 5 }, d.x / a.z, d.y / a.z)
-    };
-    let q = |x: f32| (((x * 0.5 + 0.5) * dcells as f32) as u64).min(dcells as u64 - 1);
-    let dc = (face * dcells as u64 + q(u)) * dcells as u64 + q(v);
-    let n = (1u64 << obits) as f32;
-    let p = (rh.ray.org() - b.min) / b.extent().max(Vec3::splat(1e-20));
-    let qi = |x: f32| (x * n).clamp(0.0, n - 1.0) as u64;
-    let (x, y, z) = (qi(p.x), qi(p.y), qi(p.z));
-    let mut m = 0u64;
-    for bit in 0..obits as u64 {
-        m |= ((x >> bit) & 1) << (3 * bit)
-            | ((y >> bit) & 1) << (3 * bit + 1)
-            | ((z >> bit) & 1) << (3 * bit + 2);
-    }
-    (dc << (3 * obits)) | m
+    cluster_key::cluster_key(rh.ray.dir(), rh.ray.org(), b, dcells, obits)
 }
 
 /// Sorts by key and returns cluster boundaries: runs of equal direction cell, cut where the

@@ -173,46 +173,61 @@ fn occlusion_agree(name: &str, mesh: &Mesh, rays: &[RayHit]) {
     assert!(blocked > 0 && blocked < a.len());
 }
 
+/// [`agree`] on `n` random rays ([`random_rays`] with `seed`), which it returns.
+fn random_agree(name: &str, mesh: &Mesh, n: usize, seed: u64) -> Vec<RayHit> {
+    let rays = random_rays(mesh, n, seed);
+    agree(name, mesh, &rays);
+    rays
+}
+
+/// [`agree`] on `n` bounce rays ([`bounce_rays`] with `seed`), which it returns.
+fn bounce_agree(name: &str, mesh: &Mesh, n: usize, seed: u64) -> Vec<RayHit> {
+    let bvh = Bvh::build(mesh);
+    let rays = bounce_rays(&bvh, mesh, n, seed);
+    agree(&format!("{name} bounce"), mesh, &rays);
+    rays
+}
+
 #[test]
 fn agree_soup() {
     let m = soup(30_000, 11);
-    let rays = random_rays(&m, 15_000, 12);
-    agree("soup", &m, &rays);
+    let rays = random_agree("soup", &m, 15_000, 12);
     occlusion_agree("soup", &m, &rays[..10_000]);
 }
 
 #[test]
 fn agree_cornell() {
     let m = shared_scene("CornellBox.zip", "CornellBox-Original.obj");
-    let rays = random_rays(&m, 20_000, 13);
-    agree("cornell", &m, &rays);
-    let bvh = Bvh::build(&m);
-    let b = bounce_rays(&bvh, &m, 10_000, 14);
-    agree("cornell bounce", &m, &b);
+    random_agree("cornell", &m, 20_000, 13);
+    let b = bounce_agree("cornell", &m, 10_000, 14);
     occlusion_agree("cornell", &m, &b);
     let m = shared_scene("CornellBox.zip", "CornellBox-Sphere.obj");
-    agree("cornell sphere", &m, &random_rays(&m, 10_000, 15));
+    random_agree("cornell sphere", &m, 10_000, 15);
 }
 
 #[test]
 fn agree_bunny() {
     let m = shared_scene("bunny.zip", "bunny.obj");
-    let rays = random_rays(&m, 15_000, 16);
-    agree("bunny", &m, &rays);
-    let bvh = Bvh::build(&m);
-    agree("bunny bounce", &m, &bounce_rays(&bvh, &m, 10_000, 17));
+    let rays = random_agree("bunny", &m, 15_000, 16);
+    bounce_agree("bunny", &m, 10_000, 17);
     occlusion_agree("bunny", &m, &rays[..10_000]);
 }
 
 #[test]
 fn agree_conference() {
     let m = shared_scene("conference.zip", "conference.obj");
-    let rays = random_rays(&m, 20_000, 18);
-    agree("conference", &m, &rays);
-    let bvh = Bvh::build(&m);
-    let b = bounce_rays(&bvh, &m, 10_000, 19);
-    agree("conference bounce", &m, &b);
+    random_agree("conference", &m, 20_000, 18);
+    let b = bounce_agree("conference", &m, 10_000, 19);
     occlusion_agree("conference", &m, &b[..10_000]);
+}
+
+/// A copy of `rays` walked by `walk` in chunks of `per`.
+fn in_chunks<T: Clone>(rays: &[T], per: usize, mut walk: impl FnMut(&mut [T])) -> Vec<T> {
+    let mut out = rays.to_vec();
+    for ch in out.chunks_mut(per) {
+        walk(ch);
+    }
+    out
 }
 
 fn bits(r: &RayHit) -> [u32; 9] {
@@ -259,34 +274,24 @@ fn cluster_equals_single(name: &str, mesh: &Mesh, rays: &[RayHit], per: usize) {
     }
 }
 
+/// [`cluster_equals_single`] on 40 clusters of `per` rays within cones of `cone` radians
+/// ([`cluster_rays`] with `seed`), traced `per` rays a cluster.
+fn clusters_equal_single(name: &str, mesh: &Mesh, per: usize, cone: f32, seed: u64) {
+    let bvh = Bvh::build(mesh);
+    let rays = cluster_rays(&bvh, mesh, 40, per, cone, seed);
+    cluster_equals_single(&format!("{name} clustered"), mesh, &rays, per);
+}
+
 #[test]
 fn cluster_matches_single() {
     let m = soup(50_000, 21);
-    let bvh = Bvh::build(&m);
-    cluster_equals_single(
-        "soup clustered",
-        &m,
-        &cluster_rays(&bvh, &m, 40, 256, 0.05, 22),
-        256,
-    );
+    clusters_equal_single("soup", &m, 256, 0.05, 22);
     cluster_equals_single("soup incoherent", &m, &random_rays(&m, 8_000, 23), 512);
     let m = shared_scene("bunny.zip", "bunny.obj");
-    let bvh = Bvh::build(&m);
-    cluster_equals_single(
-        "bunny clustered",
-        &m,
-        &cluster_rays(&bvh, &m, 40, 256, 0.05, 24),
-        256,
-    );
+    clusters_equal_single("bunny", &m, 256, 0.05, 24);
     cluster_equals_single("bunny incoherent", &m, &random_rays(&m, 8_000, 25), 1000);
     let m = shared_scene("CornellBox.zip", "CornellBox-Original.obj");
-    let bvh = Bvh::build(&m);
-    cluster_equals_single(
-        "cornell clustered",
-        &m,
-        &cluster_rays(&bvh, &m, 40, 128, 0.1, 26),
-        128,
-    );
+    clusters_equal_single("cornell", &m, 128, 0.1, 26);
 }
 
 #[test]
@@ -781,31 +786,27 @@ fn alpha_filter_is_exact_on_every_isa_and_walk() {
         let mut h = rays.clone();
         bvh.intersect_rays::<false>(&mut h, &mut c);
         check_hits(&format!("{isa} single"), &h);
-        let mut h = rays.clone();
-        for ch in h.chunks_mut(per) {
-            bvh.intersect_cluster::<true>(ch, &params, &mut c);
-        }
+        let h = in_chunks(&rays, per, |ch| {
+            bvh.intersect_cluster::<true>(ch, &params, &mut c)
+        });
         check_hits(&format!("{isa} cluster"), &h);
-        let mut h = rays.clone();
-        for ch in h.chunks_mut(per) {
+        let h = in_chunks(&rays, per, |ch| {
             let plain_rays: Vec<Ray> = ch.iter().map(|r| r.ray).collect();
             let cut = bvh.entry_cut(&plain_rays, 16);
             bvh.intersect_from_cut::<false>(&cut, ch, &mut c);
-        }
+        });
         check_hits(&format!("{isa} entry cut"), &h);
         let mut s = shadow.clone();
         bvh.occluded_rays::<false>(&mut s, &mut c);
         check_blocked(&format!("{isa} single"), &s);
-        let mut s = shadow.clone();
-        for ch in s.chunks_mut(per) {
-            bvh.occluded_cluster::<false>(ch, &params, &mut c);
-        }
+        let s = in_chunks(&shadow, per, |ch| {
+            bvh.occluded_cluster::<false>(ch, &params, &mut c)
+        });
         check_blocked(&format!("{isa} cluster"), &s);
-        let mut s = shadow.clone();
-        for ch in s.chunks_mut(per) {
+        let s = in_chunks(&shadow, per, |ch| {
             let cut = bvh.entry_cut(ch, 16);
             bvh.occluded_from_cut::<false>(&cut, ch, &mut c);
-        }
+        });
         check_blocked(&format!("{isa} entry cut"), &s);
         eprintln!("{isa}: {hits} hits, {holes} rays through a hole: exact in every walk");
     }

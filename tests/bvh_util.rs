@@ -1,6 +1,10 @@
 //! Shared helpers of the BVH tests (included with `#[path]`; no tests of its own).
 #![allow(dead_code)]
 
+#[path = "bvh_util/cluster_key.rs"]
+mod cluster_key;
+pub use cluster_key::cluster_key;
+
 use clustray::bvh::Bvh;
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::{load_obj, LoadOptions, Mesh};
@@ -241,31 +245,8 @@ pub fn sort_clustered(
     dir_cells: u32,
     org_bits: u32,
 ) {
-    let ext = bounds.extent().max(Vec3::splat(1e-20));
-    let key = |rh: &RayHit| -> u64 {
+    rays.sort_by_cached_key(|rh| {
         let d = rh.ray.dir().normalize_or_zero();
-        // Cube-map face and cell.
-        let a = d.abs();
-        let (face, u, v) = if a.x >= a.y && a.x >= a.z {
-            (if d.x > 0.0 { 0 } else { 1 }, d.y / a.x, d.z / a.x)
-        } else if a.y >= a.z {
-            (if d.y > 0.0 { 2 } else { 3 }, d.x / a.y, d.z / a.y)
-        } else {
-            (if d.z > 0.0 { 4 } else { 5 }, d.x / a.z, d.y / a.z)
-        };
-        let q = |x: f32| (((x * 0.5 + 0.5) * dir_cells as f32) as u32).min(dir_cells - 1) as u64;
-        let dcell = (face * dir_cells as u64 + q(u)) * dir_cells as u64 + q(v);
-        let n = (1u32 << org_bits) as f32;
-        let p = (rh.ray.org() - bounds.min) / ext;
-        let qi = |x: f32| ((x * n).clamp(0.0, n - 1.0)) as u64;
-        let (x, y, z) = (qi(p.x), qi(p.y), qi(p.z));
-        let mut m = 0u64;
-        for bit in 0..org_bits {
-            m |= ((x >> bit) & 1) << (3 * bit);
-            m |= ((y >> bit) & 1) << (3 * bit + 1);
-            m |= ((z >> bit) & 1) << (3 * bit + 2);
-        }
-        (dcell << (3 * org_bits)) | m
-    };
-    rays.sort_by_cached_key(key);
+        cluster_key(d, rh.ray.org(), &bounds, dir_cells, org_bits)
+    });
 }
