@@ -11,18 +11,9 @@ mod capi_support;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-use capi_support::{built_library, have, root};
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {}\n--- stdout\n{}\n--- stderr\n{}",
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use capi_support::{built_library, have, root, text};
 
 /// Runs `cmd`; panics with its output unless it exits 0; returns stdout.
 fn run_ok(cmd: &mut Command) -> String {

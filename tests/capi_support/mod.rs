@@ -81,7 +81,8 @@ pub fn stage(name: &str) -> Stage {
     Stage { dir, lib }
 }
 
-fn text(o: &Output) -> String {
+/// A finished command's exit status, stdout and stderr, for failure messages.
+pub fn text(o: &Output) -> String {
     format!(
         "status {}\n--- stdout\n{}\n--- stderr\n{}",
         o.status,
