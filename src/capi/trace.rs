@@ -292,6 +292,14 @@ pub(crate) unsafe fn slice_out<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(p as *mut MaybeUninit<T>, n) })
 }
 
+/// A batch query into outputs of `T`: [`trace_batch`] or [`occluded_batch`].
+type BatchFn<T> = fn(
+    &clustray_scene,
+    &[clustray_ray],
+    &mut [MaybeUninit<T>],
+    Option<&clustray_trace_options>,
+) -> Result<(), Error>;
+
 /// The body of `clustray_trace` and `clustray_occluded`: checks and borrows the scene, the `n`
 /// rays and the `n` outputs (named `out_name` in errors), in that order, then runs `batch`.
 ///
@@ -305,12 +313,7 @@ unsafe fn batch_call<T>(
     out_name: &str,
     n: usize,
     opts: *const clustray_trace_options,
-    batch: fn(
-        &clustray_scene,
-        &[clustray_ray],
-        &mut [MaybeUninit<T>],
-        Option<&clustray_trace_options>,
-    ) -> Result<(), Error>,
+    batch: BatchFn<T>,
 ) -> clustray_error {
     guard(|| {
         // SAFETY: the caller's contract, for each pointer.
