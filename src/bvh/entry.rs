@@ -139,36 +139,11 @@ impl Kernel for CutOf<'_> {
     }
 }
 
-/// [`Bvh::intersect_from_cut`] as a kernel.
-struct IntersectFromCut<'a, const COUNT: bool> {
-    bvh: &'a Bvh,
-    cut: &'a EntryCut,
-    rays: &'a mut [RayHit],
-    c: &'a mut Counters,
-}
-
-impl<const COUNT: bool> Kernel for IntersectFromCut<'_, COUNT> {
-    type Output = ();
-    #[inline(always)]
-    fn run<S: Simd>(self, s: S) {
-        intersect_from_cut::<S, COUNT>(s, self.bvh, self.cut, self.rays, self.c)
-    }
-}
-
-/// [`Bvh::occluded_from_cut`] as a kernel.
-struct OccludedFromCut<'a, const COUNT: bool> {
-    bvh: &'a Bvh,
-    cut: &'a EntryCut,
-    rays: &'a mut [Ray],
-    c: &'a mut Counters,
-}
-
-impl<const COUNT: bool> Kernel for OccludedFromCut<'_, COUNT> {
-    type Output = ();
-    #[inline(always)]
-    fn run<S: Simd>(self, s: S) {
-        occluded_from_cut::<S, COUNT>(s, self.bvh, self.cut, self.rays, self.c)
-    }
+walk_kernels! {
+    /// [`Bvh::intersect_from_cut`] as a kernel.
+    IntersectFromCut { cut: &'a EntryCut, rays: &'a mut [RayHit] } => intersect_from_cut;
+    /// [`Bvh::occluded_from_cut`] as a kernel.
+    OccludedFromCut { cut: &'a EntryCut, rays: &'a mut [Ray] } => occluded_from_cut;
 }
 
 /// (child slot, leaf count, box) of every child of `n` the shaft may enter.

@@ -10,6 +10,28 @@
 //! beyond Embree's 1.844e18 limit, or an index out of range) are left out of the tree, as
 //! Embree does, and are never hit.
 
+/// Declares each `$name`, a walk of the tree as a [`Kernel`] for [`dispatch`]: the tree, the
+/// walk's other arguments and the counters as fields, and `run` calling
+/// `$walk::<S, COUNT>(s, bvh, fields..., c)`.
+macro_rules! walk_kernels {
+    ($($(#[$doc:meta])* $name:ident { $($field:ident: $ty:ty),+ } => $($walk:ident)::+;)+) => {$(
+        $(#[$doc])*
+        struct $name<'a, const COUNT: bool> {
+            bvh: &'a Bvh,
+            $($field: $ty,)+
+            c: &'a mut Counters,
+        }
+
+        impl<const COUNT: bool> Kernel for $name<'_, COUNT> {
+            type Output = ();
+            #[inline(always)]
+            fn run<S: Simd>(self, s: S) {
+                $($walk)::+::<S, COUNT>(s, self.bvh, $(self.$field,)+ self.c)
+            }
+        }
+    )+};
+}
+
 mod builder;
 mod cluster;
 pub mod entry;
@@ -380,66 +402,15 @@ impl Bvh {
     }
 }
 
-/// [`Bvh::intersect_rays`] as a kernel.
-struct IntersectRays<'a, const COUNT: bool> {
-    bvh: &'a Bvh,
-    rays: &'a mut [RayHit],
-    c: &'a mut Counters,
-}
-
-impl<const COUNT: bool> Kernel for IntersectRays<'_, COUNT> {
-    type Output = ();
-    #[inline(always)]
-    fn run<S: Simd>(self, s: S) {
-        single::intersect_stream::<S, COUNT>(s, self.bvh, self.rays, self.c)
-    }
-}
-
-/// [`Bvh::occluded_rays`] as a kernel.
-struct OccludedRays<'a, const COUNT: bool> {
-    bvh: &'a Bvh,
-    rays: &'a mut [Ray],
-    c: &'a mut Counters,
-}
-
-impl<const COUNT: bool> Kernel for OccludedRays<'_, COUNT> {
-    type Output = ();
-    #[inline(always)]
-    fn run<S: Simd>(self, s: S) {
-        single::occluded_stream::<S, COUNT>(s, self.bvh, self.rays, self.c)
-    }
-}
-
-/// [`Bvh::intersect_cluster`] as a kernel.
-struct IntersectCluster<'a, const COUNT: bool> {
-    bvh: &'a Bvh,
-    rays: &'a mut [RayHit],
-    params: &'a WalkParams,
-    c: &'a mut Counters,
-}
-
-impl<const COUNT: bool> Kernel for IntersectCluster<'_, COUNT> {
-    type Output = ();
-    #[inline(always)]
-    fn run<S: Simd>(self, s: S) {
-        cluster::intersect::<S, COUNT>(s, self.bvh, self.rays, self.params, self.c)
-    }
-}
-
-/// [`Bvh::occluded_cluster`] as a kernel.
-struct OccludedCluster<'a, const COUNT: bool> {
-    bvh: &'a Bvh,
-    rays: &'a mut [Ray],
-    params: &'a WalkParams,
-    c: &'a mut Counters,
-}
-
-impl<const COUNT: bool> Kernel for OccludedCluster<'_, COUNT> {
-    type Output = ();
-    #[inline(always)]
-    fn run<S: Simd>(self, s: S) {
-        cluster::occluded::<S, COUNT>(s, self.bvh, self.rays, self.params, self.c)
-    }
+walk_kernels! {
+    /// [`Bvh::intersect_rays`] as a kernel.
+    IntersectRays { rays: &'a mut [RayHit] } => single::intersect_stream;
+    /// [`Bvh::occluded_rays`] as a kernel.
+    OccludedRays { rays: &'a mut [Ray] } => single::occluded_stream;
+    /// [`Bvh::intersect_cluster`] as a kernel.
+    IntersectCluster { rays: &'a mut [RayHit], params: &'a WalkParams } => cluster::intersect;
+    /// [`Bvh::occluded_cluster`] as a kernel.
+    OccludedCluster { rays: &'a mut [Ray], params: &'a WalkParams } => cluster::occluded;
 }
 
 /// `min` with SSE `minps` semantics (the second operand when either is NaN), which
