@@ -10,7 +10,7 @@ use super::light::Lights;
 use super::sampler::seed_key;
 use super::settings::{DepthStats, RenderSettings, RenderStats};
 use super::tiles::TileOrder;
-use super::wavefront::{PassState, Shared};
+use super::wavefront::{grid_spans, PassState, Shared};
 use crate::backend::Backend;
 use crate::cluster::stream::split_by_len;
 use crate::cluster::Order;
@@ -181,21 +181,14 @@ pub(super) fn render_range(
         // range's camera rays go to the backend in the same streams as in a whole render
         // (Embree's coherent streams can break a tie between two triangles differently when a
         // ray travels with other rays).
-        let batch = camera_unit;
-        let b0 = base / batch;
-        let batches = (end.div_ceil(batch) - b0) as usize;
-        let span = |b: usize| {
-            let k = b0 + b as u64;
-            ((k * batch).max(base), ((k + 1) * batch).min(end))
-        };
+        let spans: Vec<(u64, u64)> = grid_spans(base, end, camera_unit).collect();
+        let batches = spans.len();
         stats.passes = batches;
         let pool = std::sync::Mutex::new(Vec::<PassState>::new());
         let cancel = control.cancel;
-        let lens: Vec<usize> = (0..batches)
-            .map(|b| {
-                let (first, last) = span(b);
-                ((last - first) / spp) as usize
-            })
+        let lens: Vec<usize> = spans
+            .iter()
+            .map(|&(first, last)| ((last - first) / spp) as usize)
             .collect();
         let parts = split_by_len(&mut sums, lens.iter().copied());
         let done = std::sync::atomic::AtomicU64::new(0);
@@ -209,7 +202,7 @@ pub(super) fn render_range(
                 if cancel.is_some_and(|c| c()) {
                     return Err(Error::Cancelled);
                 }
-                let (first, last) = span(b);
+                let (first, last) = spans[b];
                 let mut st = pool
                     .lock()
                     .ok()

@@ -465,22 +465,24 @@ impl PassCtx<'_> {
     }
 }
 
-/// The camera-ray streams of a pass of `n` samples from sample `first`: cut at the multiples
-/// of `unit` in the render's sample numbers.
-fn camera_streams(first: u64, n: usize, unit: u64) -> Vec<Cluster> {
+/// Samples `first..end` cut at the multiples of `unit` in the render's sample numbers, as
+/// `(start, end)` spans: the one grid of camera-ray streams, for pixel-order batches and the
+/// camera units of passes alike.
+pub(super) fn grid_spans(first: u64, end: u64, unit: u64) -> impl Iterator<Item = (u64, u64)> {
     let unit = unit.max(1);
-    let mut out = Vec::new();
-    let mut at = 0u64;
-    while (at as usize) < n {
-        let next = ((first + at) / unit + 1) * unit - first;
-        let end = next.min(n as u64);
-        out.push(Cluster {
-            start: at as u32,
-            len: (end - at) as u32,
-        });
-        at = end;
-    }
-    out
+    (first / unit..end.div_ceil(unit))
+        .map(move |k| ((k * unit).max(first), ((k + 1) * unit).min(end)))
+        .filter(|(a, b)| a < b)
+}
+
+/// The camera-ray streams of a pass of `n` samples from sample `first` ([`grid_spans`]).
+fn camera_streams(first: u64, n: usize, unit: u64) -> Vec<Cluster> {
+    grid_spans(first, first + n as u64, unit)
+        .map(|(a, b)| Cluster {
+            start: (a - first) as u32,
+            len: (b - a) as u32,
+        })
+        .collect()
 }
 
 /// Traces one work unit of closest-hit records the way its order calls for: camera rays as a
