@@ -381,6 +381,83 @@ impl LastOccluder {
     }
 }
 
+/// What a walk of the tree looks for: the closest hit or any hit. The walk ([`walk_in`]) is
+/// one; a query says how a leaf is tested, which children come next and when the walk ends.
+trait Query {
+    /// Tests the triangles of leaf slot `child` (`count` of them); true ends the walk.
+    fn leaf<S: Simd>(&mut self, s: S, bvh: &Bvh, pre: &RayPre, child: u32, count: u32) -> bool;
+    /// The culling bound of boxes and stack entries (only a leaf test changes it).
+    fn bound(&self) -> f32;
+    /// The next child of `n` among `mask`, the others pushed (see [`order_children`]).
+    fn order(
+        bvh: &Bvh,
+        n: &Node,
+        tn: &[f32; ARITY],
+        mask: u32,
+        stack: &mut Stack,
+        sp: &mut usize,
+    ) -> Entry;
+}
+
+/// The closest hit, improving `best`; children nearest first, the second nearest next.
+struct Closest<'a>(&'a mut Best);
+
+impl Query for Closest<'_> {
+    #[inline(always)]
+    fn leaf<S: Simd>(&mut self, s: S, bvh: &Bvh, pre: &RayPre, child: u32, count: u32) -> bool {
+        leaf_closest(s, bvh, pre, child, count, self.0);
+        false
+    }
+
+    #[inline(always)]
+    fn bound(&self) -> f32 {
+        cull_bound(self.0.t)
+    }
+
+    #[inline(always)]
+    fn order(
+        bvh: &Bvh,
+        n: &Node,
+        tn: &[f32; ARITY],
+        mask: u32,
+        stack: &mut Stack,
+        sp: &mut usize,
+    ) -> Entry {
+        order_children(bvh, n, tn, mask, stack, sp)
+    }
+}
+
+/// Any triangle in `(tnear, tfar]`: `found` is the pack of the first one met.
+struct Any {
+    tfar: f32,
+    found: Option<u32>,
+}
+
+impl Query for Any {
+    #[inline(always)]
+    fn leaf<S: Simd>(&mut self, s: S, bvh: &Bvh, pre: &RayPre, child: u32, count: u32) -> bool {
+        self.found = leaf_any(s, bvh, pre, child, count, self.tfar);
+        self.found.is_some()
+    }
+
+    #[inline(always)]
+    fn bound(&self) -> f32 {
+        cull_bound(self.tfar)
+    }
+
+    #[inline(always)]
+    fn order(
+        bvh: &Bvh,
+        n: &Node,
+        tn: &[f32; ARITY],
+        mask: u32,
+        stack: &mut Stack,
+        sp: &mut usize,
+    ) -> Entry {
+        order_any(bvh, n, tn, mask, stack, sp)
+    }
+}
+
 /// Closest-hit traversal of the subtree `start` for one prepared ray, improving `best`.
 // The instruction-set token is the eighth argument; the others are separate borrows of the
 // cluster walk's state.
@@ -396,61 +473,7 @@ pub(crate) fn closest_from<S: Simd, const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) {
-    if rb.fused {
-        closest_in::<S, COUNT, true>(s, bvh, pre, rb, start, best, stack, c)
-    } else {
-        closest_in::<S, COUNT, false>(s, bvh, pre, rb, start, best, stack, c)
-    }
-}
-
-/// [`closest_from`] with the box test's form fixed (see [`RayBox::fused`]).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn closest_in<S: Simd, const COUNT: bool, const FUSED: bool>(
-    s: S,
-    bvh: &Bvh,
-    pre: &RayPre,
-    rb: &RayBox,
-    start: Entry,
-    best: &mut Best,
-    stack: &mut Stack,
-    c: &mut Counters,
-) {
-    let mut sp = 0;
-    let mut cur = start;
-    // The culling bound of the closest hit so far; only a leaf test changes it.
-    let mut bound = cull_bound(best.t);
-    loop {
-        if cur.child & LEAF_BIT != 0 {
-            if COUNT {
-                c.triangles_tested += cur.count as u64;
-            }
-            leaf_closest(s, bvh, pre, cur.child, cur.count, best);
-            bound = cull_bound(best.t);
-        } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
-            if COUNT {
-                c.nodes_visited += 1;
-                c.node_fetches += 1;
-            }
-            let (tn, m) = node_distances_in::<S, FUSED>(s, n, rb, bound);
-            if m != 0 {
-                cur = order_children(bvh, n, &tn, m, stack, &mut sp);
-                continue;
-            }
-        }
-        // Pop the nearest entry not beyond the closest hit.
-        loop {
-            if sp == 0 {
-                return;
-            }
-            sp -= 1;
-            let e = stack[sp];
-            if e.t <= bound {
-                cur = e;
-                break;
-            }
-        }
-    }
+    walk::<S, COUNT, _>(s, bvh, pre, rb, start, &mut Closest(best), stack, c);
 }
 
 /// Any-hit traversal of the subtree `start`: the pack of a triangle in `(tnear, tfar]`, if
@@ -467,37 +490,58 @@ pub(crate) fn any_from<S: Simd, const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) -> Option<u32> {
-    if rb.fused {
-        any_in::<S, COUNT, true>(s, bvh, pre, rb, start, tfar, stack, c)
-    } else {
-        any_in::<S, COUNT, false>(s, bvh, pre, rb, start, tfar, stack, c)
-    }
+    let mut q = Any { tfar, found: None };
+    walk::<S, COUNT, _>(s, bvh, pre, rb, start, &mut q, stack, c);
+    q.found
 }
 
-/// [`any_from`] with the box test's form fixed (see [`RayBox::fused`]).
+/// [`walk_in`] in the box test's form the ray takes (see [`RayBox::fused`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn any_in<S: Simd, const COUNT: bool, const FUSED: bool>(
+fn walk<S: Simd, const COUNT: bool, Q: Query>(
     s: S,
     bvh: &Bvh,
     pre: &RayPre,
     rb: &RayBox,
     start: Entry,
-    tfar: f32,
+    q: &mut Q,
     stack: &mut Stack,
     c: &mut Counters,
-) -> Option<u32> {
+) {
+    if rb.fused {
+        walk_in::<S, COUNT, true, Q>(s, bvh, pre, rb, start, q, stack, c)
+    } else {
+        walk_in::<S, COUNT, false, Q>(s, bvh, pre, rb, start, q, stack, c)
+    }
+}
+
+/// The walk of the subtree `start` for query `q`, the box test's form fixed: leaves tested
+/// as met, inner nodes' children ordered by the query, stack entries beyond the query's bound
+/// dropped when popped.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn walk_in<S: Simd, const COUNT: bool, const FUSED: bool, Q: Query>(
+    s: S,
+    bvh: &Bvh,
+    pre: &RayPre,
+    rb: &RayBox,
+    start: Entry,
+    q: &mut Q,
+    stack: &mut Stack,
+    c: &mut Counters,
+) {
     let mut sp = 0;
     let mut cur = start;
-    let bound = cull_bound(tfar);
+    let mut bound = q.bound();
     loop {
         if cur.child & LEAF_BIT != 0 {
             if COUNT {
                 c.triangles_tested += cur.count as u64;
             }
-            if let Some(p) = leaf_any(s, bvh, pre, cur.child, cur.count, tfar) {
-                return Some(p);
+            if q.leaf(s, bvh, pre, cur.child, cur.count) {
+                return;
             }
+            bound = q.bound();
         } else if let Some(n) = bvh.nodes.get(cur.child as usize) {
             if COUNT {
                 c.nodes_visited += 1;
@@ -505,15 +549,22 @@ fn any_in<S: Simd, const COUNT: bool, const FUSED: bool>(
             }
             let (tn, m) = node_distances_in::<S, FUSED>(s, n, rb, bound);
             if m != 0 {
-                cur = order_any(bvh, n, &tn, m, stack, &mut sp);
+                cur = Q::order(bvh, n, &tn, m, stack, &mut sp);
                 continue;
             }
         }
-        if sp == 0 {
-            return None;
+        // Pop the nearest entry not beyond the bound.
+        loop {
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            let e = stack[sp];
+            if e.t <= bound {
+                cur = e;
+                break;
+            }
         }
-        sp -= 1;
-        cur = stack[sp];
     }
 }
 
