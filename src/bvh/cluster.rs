@@ -11,8 +11,8 @@
 use super::frustum::Frustum;
 use super::simd::{Lanes, Simd};
 use super::single::{
-    any_from, closest_from, leaf_any, leaf_closest, new_stack, pack_any, prepare, Entry,
-    LastOccluder, Stack,
+    leaf_any, leaf_closest, new_stack, pack_any, prepare, walk, Any, Closest, Entry, LastOccluder,
+    Stack,
 };
 use super::tri::{Best, RayPre};
 use super::{
@@ -183,32 +183,18 @@ impl Walk {
                 if tf == f32::NEG_INFINITY {
                     continue;
                 }
-                if let Some(p) = any_from::<S, COUNT>(
-                    s,
-                    bvh,
-                    &self.pre[i],
-                    &self.rb[i],
-                    start,
-                    tf,
-                    &mut self.single,
-                    c,
-                ) {
+                let mut q = Any::new(tf);
+                let (pre, rb) = (&self.pre[i], &self.rb[i]);
+                walk::<S, COUNT, _>(s, bvh, pre, rb, start, &mut q, &mut self.single, c);
+                if let Some(p) = q.found {
                     LastOccluder::set(&mut self.last, bvh, p);
                     self.tfar[i] = f32::NEG_INFINITY;
                 }
             } else {
-                let b = &mut self.best[i];
-                closest_from::<S, COUNT>(
-                    s,
-                    bvh,
-                    &self.pre[i],
-                    &self.rb[i],
-                    start,
-                    b,
-                    &mut self.single,
-                    c,
-                );
-                self.tfar[i] = b.t;
+                let mut q = Closest(&mut self.best[i]);
+                let (pre, rb) = (&self.pre[i], &self.rb[i]);
+                walk::<S, COUNT, _>(s, bvh, pre, rb, start, &mut q, &mut self.single, c);
+                self.tfar[i] = q.0.t;
             }
         }
     }

@@ -18,8 +18,8 @@
 use super::frustum::Frustum;
 use super::simd::{dispatch, Kernel, Simd};
 use super::single::{
-    any_from, closest_from, new_stack, node_distances, pack_any, prepare, Entry, LastOccluder,
-    Stack, ROOT,
+    new_stack, node_distances, pack_any, prepare, walk, Any, Closest, Entry, LastOccluder, Stack,
+    ROOT,
 };
 use super::tri::{Best, RayPre};
 use super::{
@@ -248,13 +248,14 @@ fn intersect_from_cut<S: Simd, const COUNT: bool>(
         }
         let (pre, rb) = prepare(s, &rh.ray);
         let mut best = Best::new(rh.ray.tfar);
+        let q = &mut Closest(&mut best);
         match &cut.nodes {
-            None => closest_from::<S, COUNT>(s, bvh, &pre, &rb, ROOT, &mut best, &mut stack, c),
+            None => walk::<S, COUNT, _>(s, bvh, &pre, &rb, ROOT, q, &mut stack, c),
             Some(nodes) => {
                 entered::<S, COUNT>(s, nodes, &rb, rh.ray.tfar, &mut entries, c);
                 for e in &entries {
-                    if e.t <= cull_bound(best.t) {
-                        closest_from::<S, COUNT>(s, bvh, &pre, &rb, *e, &mut best, &mut stack, c);
+                    if e.t <= cull_bound(q.0.t) {
+                        walk::<S, COUNT, _>(s, bvh, &pre, &rb, *e, q, &mut stack, c);
                     }
                 }
             }
@@ -349,17 +350,20 @@ fn any_in_cut<S: Simd, const COUNT: bool>(
     stack: &mut Stack,
     c: &mut Counters,
 ) -> Option<u32> {
+    let mut q = Any::new(tfar);
     let Some(nodes) = &cut.nodes else {
-        return any_from::<S, COUNT>(s, bvh, pre, rb, ROOT, tfar, stack, c);
+        walk::<S, COUNT, _>(s, bvh, pre, rb, ROOT, &mut q, stack, c);
+        return q.found;
     };
     entered::<S, COUNT>(s, nodes, rb, tfar, entries, c);
     // A loop, not `find_map`: a closure may be compiled outside the kernel's instruction set.
     for e in entries.iter() {
-        if let Some(p) = any_from::<S, COUNT>(s, bvh, pre, rb, *e, tfar, stack, c) {
-            return Some(p);
+        walk::<S, COUNT, _>(s, bvh, pre, rb, *e, &mut q, stack, c);
+        if q.found.is_some() {
+            break;
         }
     }
-    None
+    q.found
 }
 
 #[cfg(test)]

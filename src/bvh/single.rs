@@ -139,13 +139,16 @@ fn push(bvh: &Bvh, stack: &mut Stack, sp: &mut usize, e: Entry) {
 }
 
 /// The children of `n` in `mask` (entry distances `tn`): returns the nearest and pushes the
-/// others so that the second nearest pops next. `mask` is non-zero.
+/// others. With `nearest_two` (closest hit; a constant where inlined) the second nearest is
+/// pushed last, so that it pops next; without (any hit: which occluder is found first does
+/// not matter, only how soon) the others go in slot order. `mask` is non-zero.
 #[inline(always)]
 pub(crate) fn order_children(
     bvh: &Bvh,
     n: &Node,
     tn: &[f32; ARITY],
     mask: u32,
+    nearest_two: bool,
     stack: &mut Stack,
     sp: &mut usize,
 ) -> Entry {
@@ -155,71 +158,35 @@ pub(crate) fn order_children(
         return entry(n, tn, i0);
     }
     let i1 = m1.trailing_zeros() as usize % ARITY;
+    let (mut near, mut second) = if tn[i1] < tn[i0] { (i1, i0) } else { (i0, i1) };
     let m2 = m1 & (m1 - 1);
     if m2 == 0 {
-        let (a, b) = if tn[i1] < tn[i0] { (i1, i0) } else { (i0, i1) };
-        push(bvh, stack, sp, entry(n, tn, b));
-        return entry(n, tn, a);
+        push(bvh, stack, sp, entry(n, tn, second));
+        return entry(n, tn, near);
     }
-    // Three or more: the nearest is walked next and the second nearest pushed last (popped
-    // next); the others are pushed in slot order below them. A full sort cost more than the
-    // few extra visits it saves.
-    let (mut near, mut second) = if tn[i1] < tn[i0] { (i1, i0) } else { (i0, i1) };
-    let mut m = m1 & (m1 - 1);
+    // Three or more: the others are pushed in slot order, below the second nearest when it
+    // is kept apart. A full sort cost more than the few extra visits it saves.
+    let mut m = m2;
     while m != 0 {
         let i = m.trailing_zeros() as usize % ARITY;
         m &= m - 1;
         if tn[i] < tn[near] {
             second = near;
             near = i;
-        } else if tn[i] < tn[second] {
+        } else if nearest_two && tn[i] < tn[second] {
             second = i;
         }
     }
-    push_slots(bvh, n, tn, mask & !(1 << near) & !(1 << second), stack, sp);
-    push(bvh, stack, sp, entry(n, tn, second));
-    entry(n, tn, near)
-}
-
-/// Pushes the children of `n` in `mask` in slot order.
-#[inline(always)]
-fn push_slots(
-    bvh: &Bvh,
-    n: &Node,
-    tn: &[f32; ARITY],
-    mask: u32,
-    stack: &mut Stack,
-    sp: &mut usize,
-) {
-    let mut m = mask;
+    let apart = if nearest_two { 1 << second } else { 0 };
+    let mut m = mask & !(1 << near) & !apart;
     while m != 0 {
         let i = m.trailing_zeros() as usize % ARITY;
         m &= m - 1;
         push(bvh, stack, sp, entry(n, tn, i));
     }
-}
-
-/// Any-hit order: the nearest child next, the others pushed in slot order (which occluder is
-/// found first does not matter, only how soon).
-#[inline(always)]
-fn order_any(
-    bvh: &Bvh,
-    n: &Node,
-    tn: &[f32; ARITY],
-    mask: u32,
-    stack: &mut Stack,
-    sp: &mut usize,
-) -> Entry {
-    let mut near = mask.trailing_zeros() as usize % ARITY;
-    let mut m = mask & mask.wrapping_sub(1);
-    while m != 0 {
-        let i = m.trailing_zeros() as usize % ARITY;
-        m &= m - 1;
-        if tn[i] < tn[near] {
-            near = i;
-        }
+    if nearest_two {
+        push(bvh, stack, sp, entry(n, tn, second));
     }
-    push_slots(bvh, n, tn, mask & !(1 << near), stack, sp);
     entry(n, tn, near)
 }
 
@@ -383,26 +350,22 @@ impl LastOccluder {
 
 /// What a walk of the tree looks for: the closest hit or any hit. The walk ([`walk_in`]) is
 /// one; a query says how a leaf is tested, which children come next and when the walk ends.
-trait Query {
+pub(crate) trait Query {
     /// Tests the triangles of leaf slot `child` (`count` of them); true ends the walk.
     fn leaf<S: Simd>(&mut self, s: S, bvh: &Bvh, pre: &RayPre, child: u32, count: u32) -> bool;
     /// The culling bound of boxes and stack entries (only a leaf test changes it).
     fn bound(&self) -> f32;
-    /// The next child of `n` among `mask`, the others pushed (see [`order_children`]).
-    fn order(
-        bvh: &Bvh,
-        n: &Node,
-        tn: &[f32; ARITY],
-        mask: u32,
-        stack: &mut Stack,
-        sp: &mut usize,
-    ) -> Entry;
+    /// Children in [`order_children`]'s closest-hit order (the second nearest popped next)
+    /// rather than its any-hit order (only the nearest first).
+    const NEAREST_TWO: bool;
 }
 
 /// The closest hit, improving `best`; children nearest first, the second nearest next.
-struct Closest<'a>(&'a mut Best);
+pub(crate) struct Closest<'a>(pub &'a mut Best);
 
 impl Query for Closest<'_> {
+    const NEAREST_TWO: bool = true;
+
     #[inline(always)]
     fn leaf<S: Simd>(&mut self, s: S, bvh: &Bvh, pre: &RayPre, child: u32, count: u32) -> bool {
         leaf_closest(s, bvh, pre, child, count, self.0);
@@ -413,27 +376,26 @@ impl Query for Closest<'_> {
     fn bound(&self) -> f32 {
         cull_bound(self.0.t)
     }
-
-    #[inline(always)]
-    fn order(
-        bvh: &Bvh,
-        n: &Node,
-        tn: &[f32; ARITY],
-        mask: u32,
-        stack: &mut Stack,
-        sp: &mut usize,
-    ) -> Entry {
-        order_children(bvh, n, tn, mask, stack, sp)
-    }
 }
 
 /// Any triangle in `(tnear, tfar]`: `found` is the pack of the first one met.
-struct Any {
+pub(crate) struct Any {
     tfar: f32,
-    found: Option<u32>,
+    /// The pack of the first triangle met in `(tnear, tfar]`.
+    pub found: Option<u32>,
+}
+
+impl Any {
+    /// Any hit in `(tnear, tfar]`, none found yet.
+    #[inline(always)]
+    pub fn new(tfar: f32) -> Any {
+        Any { tfar, found: None }
+    }
 }
 
 impl Query for Any {
+    const NEAREST_TWO: bool = false;
+
     #[inline(always)]
     fn leaf<S: Simd>(&mut self, s: S, bvh: &Bvh, pre: &RayPre, child: u32, count: u32) -> bool {
         self.found = leaf_any(s, bvh, pre, child, count, self.tfar);
@@ -444,83 +406,16 @@ impl Query for Any {
     fn bound(&self) -> f32 {
         cull_bound(self.tfar)
     }
-
-    #[inline(always)]
-    fn order(
-        bvh: &Bvh,
-        n: &Node,
-        tn: &[f32; ARITY],
-        mask: u32,
-        stack: &mut Stack,
-        sp: &mut usize,
-    ) -> Entry {
-        order_any(bvh, n, tn, mask, stack, sp)
-    }
 }
 
-/// Closest-hit traversal of the subtree `start` for one prepared ray, improving `best`.
+/// The walk of the subtree `start` for query `q` (one prepared ray): leaves tested as met,
+/// inner nodes' children ordered by the query, stack entries beyond the query's bound dropped
+/// when popped.
 // The instruction-set token is the eighth argument; the others are separate borrows of the
 // cluster walk's state.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-pub(crate) fn closest_from<S: Simd, const COUNT: bool>(
-    s: S,
-    bvh: &Bvh,
-    pre: &RayPre,
-    rb: &RayBox,
-    start: Entry,
-    best: &mut Best,
-    stack: &mut Stack,
-    c: &mut Counters,
-) {
-    walk::<S, COUNT, _>(s, bvh, pre, rb, start, &mut Closest(best), stack, c);
-}
-
-/// Any-hit traversal of the subtree `start`: the pack of a triangle in `(tnear, tfar]`, if
-/// any.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn any_from<S: Simd, const COUNT: bool>(
-    s: S,
-    bvh: &Bvh,
-    pre: &RayPre,
-    rb: &RayBox,
-    start: Entry,
-    tfar: f32,
-    stack: &mut Stack,
-    c: &mut Counters,
-) -> Option<u32> {
-    let mut q = Any { tfar, found: None };
-    walk::<S, COUNT, _>(s, bvh, pre, rb, start, &mut q, stack, c);
-    q.found
-}
-
-/// [`walk_in`] in the box test's form the ray takes (see [`RayBox::fused`]).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn walk<S: Simd, const COUNT: bool, Q: Query>(
-    s: S,
-    bvh: &Bvh,
-    pre: &RayPre,
-    rb: &RayBox,
-    start: Entry,
-    q: &mut Q,
-    stack: &mut Stack,
-    c: &mut Counters,
-) {
-    if rb.fused {
-        walk_in::<S, COUNT, true, Q>(s, bvh, pre, rb, start, q, stack, c)
-    } else {
-        walk_in::<S, COUNT, false, Q>(s, bvh, pre, rb, start, q, stack, c)
-    }
-}
-
-/// The walk of the subtree `start` for query `q`, the box test's form fixed: leaves tested
-/// as met, inner nodes' children ordered by the query, stack entries beyond the query's bound
-/// dropped when popped.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn walk_in<S: Simd, const COUNT: bool, const FUSED: bool, Q: Query>(
+pub(crate) fn walk<S: Simd, const COUNT: bool, Q: Query>(
     s: S,
     bvh: &Bvh,
     pre: &RayPre,
@@ -547,9 +442,9 @@ fn walk_in<S: Simd, const COUNT: bool, const FUSED: bool, Q: Query>(
                 c.nodes_visited += 1;
                 c.node_fetches += 1;
             }
-            let (tn, m) = node_distances_in::<S, FUSED>(s, n, rb, bound);
+            let (tn, m) = node_distances(s, n, rb, bound);
             if m != 0 {
-                cur = Q::order(bvh, n, &tn, m, stack, &mut sp);
+                cur = order_children(bvh, n, &tn, m, Q::NEAREST_TWO, stack, &mut sp);
                 continue;
             }
         }
@@ -631,7 +526,7 @@ fn intersect<S: Simd, const COUNT: bool>(
     }
     let (pre, rb) = prepare(s, &rh.ray);
     let mut best = Best::new(rh.ray.tfar);
-    closest_from::<S, COUNT>(s, bvh, &pre, &rb, ROOT, &mut best, stack, c);
+    walk::<S, COUNT, _>(s, bvh, &pre, &rb, ROOT, &mut Closest(&mut best), stack, c);
     if best.prim != u32::MAX {
         write_hit(bvh, rh, &best);
     }
@@ -665,7 +560,9 @@ fn occluded<S: Simd, const COUNT: bool>(
         // order the test would miss again, and a cached pack is then no longer in cache.
         *last = None;
     }
-    if let Some(p) = any_from::<S, COUNT>(s, bvh, &pre, &rb, ROOT, ray.tfar, stack, c) {
+    let mut q = Any::new(ray.tfar);
+    walk::<S, COUNT, _>(s, bvh, &pre, &rb, ROOT, &mut q, stack, c);
+    if let Some(p) = q.found {
         LastOccluder::set(last, bvh, p);
         ray.tfar = f32::NEG_INFINITY;
     }
