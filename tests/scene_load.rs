@@ -42,7 +42,7 @@ fn load_path(path: &Path, lenient: bool) -> Result<Scene, SceneError> {
 #[track_caller]
 fn assert_parse_error(r: Result<Scene, SceneError>, path: &Path, line: usize, needle: &str) {
     match r {
-        Err(e @ SceneError::Parse { .. }) => {
+        Err(e @ SceneError::Parse(_)) => {
             assert_eq!(e.line(), Some(line), "{e}");
             let msg = e.to_string();
             let prefix = format!("{}:{line}: ", path.display());
@@ -848,7 +848,7 @@ fn sidecar_errors_name_file_and_line() {
     ];
     for (obj, toml, line, needle) in cases {
         match strict(obj) {
-            Err(e @ SceneError::Sidecar(SidecarError::Parse { .. })) => {
+            Err(e @ SceneError::Sidecar(SidecarError::Parse(_))) => {
                 assert_eq!(e.line(), Some(line), "{e}");
                 let m = e.to_string();
                 assert!(

@@ -1,7 +1,7 @@
 //! The `mtl_sidecar` fuzz target's checks, shared with `tests/fuzz_regressions.rs` (which
 //! includes this file by path, so it must depend on nothing but `clustray`).
 
-use clustray::scene::{Sidecar, SidecarError};
+use clustray::scene::{ParseError, Sidecar, SidecarError};
 use std::path::Path;
 
 /// Parses `text` as the sidecar `fuzz.toml`; panics unless an `Ok` holds only values the loader
@@ -50,7 +50,7 @@ pub fn run(text: &str) {
                 msg.starts_with("fuzz.toml"),
                 "message does not name the file: {msg}"
             );
-            if let SidecarError::Parse { line: Some(l), .. } = e {
+            if let SidecarError::Parse(ParseError { line: Some(l), .. }) = e {
                 let lines = text.split('\n').count();
                 assert!(
                     l >= 1 && l <= lines,

@@ -27,7 +27,7 @@ use super::obj::chunk::NO_MATERIAL;
 use super::obj::mtl::{parse_mtl, MapSlot, MapStatement, MtlFile, MtlMaterial};
 use super::obj::{parse_obj, ObjParse};
 use super::texture::{MaterialTextures, Texture, TextureMap};
-use super::{CameraDesc, Material, Scene, Sidecar, SidecarError, Warning, WarningKind};
+use super::{CameraDesc, Material, ParseError, Scene, Sidecar, SidecarError, Warning, WarningKind};
 use crate::sky::{Sky, SkyError};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -68,15 +68,8 @@ pub enum SceneError {
         source: std::io::Error,
     },
     /// The OBJ is malformed.
-    #[error("{path}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line, when known.
-        line: Option<usize>,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    Parse(ParseError),
     /// The file is not UTF-8 (or Latin-1) text: UTF-16, UTF-32.
     #[error("{path}: {message}")]
     Encoding {
@@ -120,8 +113,8 @@ impl SceneError {
     /// The 1-based line the error points at, if any.
     pub fn line(&self) -> Option<usize> {
         match self {
-            SceneError::Parse { line, .. } | SceneError::TooLarge { line, .. } => *line,
-            SceneError::Sidecar(SidecarError::Parse { line, .. }) => *line,
+            SceneError::Parse(e) | SceneError::Sidecar(SidecarError::Parse(e)) => e.line,
+            SceneError::TooLarge { line, .. } => *line,
             _ => None,
         }
     }
@@ -516,11 +509,11 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
         .par_iter()
         .position_first(|p| p.iter().any(|x| !x.is_finite()))
     {
-        return Err(SceneError::Parse {
+        return Err(SceneError::Parse(ParseError {
             path: path.to_path_buf(),
             line: None,
             message: format!("vertex {} has a non-finite coordinate", i + 1),
-        });
+        }));
     }
     if mesh.indices.is_empty() {
         let reason = if degenerate > 0 {

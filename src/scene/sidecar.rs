@@ -19,6 +19,7 @@
 //! ```
 //! Command-line flags override every value.
 
+use super::ParseError;
 use crate::sky::{BackgroundSpec, EnvMapSpec, SkySpec, SunSpec};
 use glam::Vec3;
 use serde::Deserialize;
@@ -91,16 +92,10 @@ pub enum SidecarError {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// Malformed TOML, unknown key or invalid value.
-    #[error("{path}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Parse {
-        /// The sidecar path.
-        path: PathBuf,
-        /// 1-based line, when known.
-        line: Option<usize>,
-        /// What is wrong (the TOML parser's message, with the column).
-        message: String,
-    },
+    /// Malformed TOML, unknown key or invalid value (the message is the TOML parser's, with
+    /// the column, or names the key and its rule).
+    #[error(transparent)]
+    Parse(ParseError),
 }
 
 impl Sidecar {
@@ -121,19 +116,21 @@ impl Sidecar {
                 }
                 None => (None, None),
             };
-            SidecarError::Parse {
+            SidecarError::Parse(ParseError {
                 path: path.to_path_buf(),
                 line,
                 message: match col {
                     Some(c) => format!("column {c}: {}", e.message().trim_end().replace('\n', " ")),
                     None => e.to_string().trim_end().replace('\n', " "),
                 },
-            }
+            })
         })?;
-        let bad = |key: &str, what: &str| SidecarError::Parse {
-            path: path.to_path_buf(),
-            line: key_line(text, key),
-            message: what.to_string(),
+        let bad = |key: &str, what: &str| {
+            SidecarError::Parse(ParseError {
+                path: path.to_path_buf(),
+                line: key_line(text, key),
+                message: what.to_string(),
+            })
         };
         if let Some(c) = &sc.camera {
             for (key, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
@@ -143,11 +140,11 @@ impl Sidecar {
             }
             if let Some(f) = c.fov {
                 if !(f > 0.0 && f < 180.0) {
-                    return Err(SidecarError::Parse {
+                    return Err(SidecarError::Parse(ParseError {
                         path: path.to_path_buf(),
                         line: key_line(text, "fov"),
                         message: format!("camera.fov = {f} must lie in (0, 180) degrees"),
-                    });
+                    }));
                 }
             }
         }
@@ -167,10 +164,12 @@ impl Sidecar {
         }
         if let Some(m) = &sc.envmap {
             let line = key_line(text, "file").or_else(|| key_line(text, "envmap"));
-            let err = |message: String| SidecarError::Parse {
-                path: path.to_path_buf(),
-                line,
-                message,
+            let err = |message: String| {
+                SidecarError::Parse(ParseError {
+                    path: path.to_path_buf(),
+                    line,
+                    message,
+                })
             };
             if m.file.as_os_str().is_empty() {
                 return Err(err("envmap.file is empty".to_string()));
@@ -188,10 +187,12 @@ impl Sidecar {
         }
         if let Some(sun) = &sc.sun {
             let line = key_line(text, "direction").or_else(|| key_line(text, "sun"));
-            let err = |message: String| SidecarError::Parse {
-                path: path.to_path_buf(),
-                line,
-                message,
+            let err = |message: String| {
+                SidecarError::Parse(ParseError {
+                    path: path.to_path_buf(),
+                    line,
+                    message,
+                })
             };
             let d = Vec3::from(sun.direction);
             if !d.is_finite() || d.length_squared() == 0.0 {

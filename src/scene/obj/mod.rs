@@ -30,7 +30,7 @@ pub(crate) mod problems;
 pub(crate) mod triangulate;
 pub(crate) mod vertices;
 
-use super::{Mesh, SceneError, Warning, WarningKind};
+use super::{Mesh, ParseError, SceneError, Warning, WarningKind};
 use chunk::{parse_chunk, Chunk, NO_MATERIAL};
 use faces::{resolve, Context, Start, Tris, FACE_KINDS, SKIPPED_VERTEX};
 use problems::{interleave, Problems, LIST_LINES};
@@ -298,11 +298,11 @@ fn strict_error(path: &Path, mut strict: Problems) -> SceneError {
     } else {
         message
     };
-    SceneError::Parse {
+    SceneError::Parse(ParseError {
         path: path.to_path_buf(),
         line: Some(line),
         message,
-    }
+    })
 }
 
 #[cfg(test)]
