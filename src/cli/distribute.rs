@@ -22,23 +22,36 @@ pub fn is_root() -> bool {
     }
 }
 
+/// What `render` renders a frame from: its flags and what it made of them. One process
+/// needs only the scene, backend and settings; the ranks of an MPI job also compare (or
+/// send) the sky and read the MPI flags.
+#[derive(Clone, Copy)]
+pub struct Frame<'a> {
+    /// The command's flags (the MPI ones, and the scene's path for messages).
+    pub args: &'a RenderArgs,
+    /// The loaded scene.
+    pub scene: &'a Scene,
+    /// The sky the scene's was built from.
+    pub sky: &'a SkySpec,
+    /// The backend built over the scene.
+    pub backend: &'a dyn Backend,
+    /// The checked render settings.
+    pub settings: &'a RenderSettings,
+}
+
 /// Renders the frame: `render` in one process; under mpirun the ranks share it and rank 0 gets
 /// the film (the other ranks `None`, and nothing to write).
 pub fn render_frame(
-    a: &RenderArgs,
-    scene: &Scene,
-    sky: &SkySpec,
-    backend: &dyn Backend,
-    settings: &RenderSettings,
+    f: Frame,
     control: &mut Control,
 ) -> Result<Option<(Film, RenderStats)>, CliError> {
     #[cfg(feature = "mpi")]
     if super::mpi::shared() {
-        return super::mpi::render::frame(a, scene, sky, backend, settings, control);
+        return super::mpi::render::frame(f, control);
     }
     #[cfg(not(feature = "mpi"))]
-    let _ = (a, sky);
-    clustray::render::render(scene, backend, settings, control)
+    let _ = (f.args, f.sky);
+    clustray::render::render(f.scene, f.backend, f.settings, control)
         .map(Some)
         .map_err(CliError::from_lib)
 }

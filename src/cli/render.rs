@@ -268,12 +268,15 @@ fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
     );
     bar.set_length(1000);
     let mut progress = |f: f64| bar.set_position((f * 1000.0) as u64);
-    let Some((film, stats)) = super::distribute::render_frame(
-        a,
-        &scene,
-        &job.sky,
-        backend.as_ref(),
+    let frame = super::distribute::Frame {
+        args: a,
+        scene: &scene,
+        sky: &job.sky,
+        backend: backend.as_ref(),
         settings,
+    };
+    let Some((film, stats)) = super::distribute::render_frame(
+        frame,
         &mut Control {
             progress: Some(&mut progress),
             cancel: None,

@@ -17,6 +17,7 @@
 use super::codec::{self, RankStats, Reader, Writer};
 use super::plan::{Plan, Schedule};
 use super::{abort, agree, broadcast_bytes, rank, ranks, simulated_failure, world};
+use crate::cli::distribute::Frame;
 use crate::cli::render::RenderArgs;
 use crate::cli::CliError;
 use clap::Args;
@@ -90,12 +91,8 @@ fn settings_bytes(s: &RenderSettings) -> Vec<u8> {
 
 impl Job {
     /// Rank 0's job for its loaded scene and checked settings.
-    fn new(
-        a: &RenderArgs,
-        scene: &Scene,
-        sky: &SkySpec,
-        settings: &RenderSettings,
-    ) -> Result<Job, CliError> {
+    fn new(f: Frame) -> Result<Job, CliError> {
+        let (a, settings) = (f.args, f.settings);
         if settings.sky.is_some() {
             return Err(CliError::failed(
                 "a sky given in the render settings cannot be shared between ranks",
@@ -104,7 +101,7 @@ impl Job {
         let unit_tiles = match a.mpi.unit_tiles {
             0 => {
                 let per_pass = settings.paths_per_pass().map_err(CliError::from_lib)?;
-                let tris = scene.mesh.triangle_count();
+                let tris = f.scene.mesh.triangle_count();
                 let clustered = settings.order.resolve(tris, per_pass) == Order::Clustered;
                 Plan::auto_unit_tiles(
                     settings.width,
@@ -124,7 +121,7 @@ impl Job {
             scene_digest: if a.mpi.broadcast_scene {
                 0
             } else {
-                scene_digest(scene, sky)?
+                scene_digest(f.scene, f.sky)?
             },
         })
     }
@@ -207,18 +204,18 @@ impl Job {
 
 /// Where one process renders: the ranks share the frame; rank 0 gets the film (and the summed
 /// counters), the other ranks `None`. Collective.
-pub fn frame(
-    a: &RenderArgs,
-    scene: &Scene,
-    sky: &SkySpec,
-    backend: &dyn Backend,
-    settings: &RenderSettings,
-    control: &mut Control,
-) -> Result<Option<(Film, RenderStats)>, CliError> {
+pub fn frame(f: Frame, control: &mut Control) -> Result<Option<(Film, RenderStats)>, CliError> {
+    let Frame {
+        args: a,
+        scene,
+        sky,
+        backend,
+        ..
+    } = f;
     agree(Ok(()))?;
     let mut bytes = Vec::new();
     let job = if rank() == 0 {
-        let job = Job::new(a, scene, sky, settings).and_then(|j| {
+        let job = Job::new(f).and_then(|j| {
             bytes = j.encode(a.mpi.broadcast_scene.then_some((scene, sky)))?;
             Ok(j)
         });
@@ -227,7 +224,7 @@ pub fn frame(
         job
     } else {
         broadcast_bytes(&mut bytes);
-        check_job(a, &bytes, scene, sky, settings)
+        check_job(f, &bytes)
     };
     agree(job.as_ref().map(|_| ()))?;
     let job = job?;
@@ -245,28 +242,22 @@ pub fn frame(
 }
 
 /// A rank that loaded the scene itself checks rank 0's job against its own set-up.
-fn check_job(
-    a: &RenderArgs,
-    bytes: &[u8],
-    scene: &Scene,
-    sky: &SkySpec,
-    settings: &RenderSettings,
-) -> Result<Job, CliError> {
+fn check_job(f: Frame, bytes: &[u8]) -> Result<Job, CliError> {
     // An empty job: rank 0 failed to make one and reports it.
     if bytes.is_empty() {
         return Err(CliError::failed(String::new()));
     }
     let (job, _) = Job::decode(bytes, false)?;
-    if settings_bytes(&job.settings) != settings_bytes(settings) {
+    if settings_bytes(&job.settings) != settings_bytes(f.settings) {
         return Err(CliError::failed(format!(
             "{}: the render settings here differ from rank 0's (is the scene's sidecar the same file on every node?)",
-            a.scene.display()
+            f.args.scene.display()
         )));
     }
-    if job.scene_digest != scene_digest(scene, sky)? {
+    if job.scene_digest != scene_digest(f.scene, f.sky)? {
         return Err(CliError::failed(format!(
             "{}: the scene here differs from rank 0's (is it the same file on every node? --broadcast-scene sends rank 0's)",
-            a.scene.display()
+            f.args.scene.display()
         )));
     }
     Ok(job)
