@@ -19,12 +19,12 @@ pub mod run;
 pub mod workload;
 
 pub use engines::{BackendKind, Engine, Engines};
-pub use orderings::BenchOrder;
+pub use orderings::{order_stream_with, BenchOrder};
 pub use report::{
     BenchReport, ClusterShape, ComboResult, RankResults, StreamInfo, SweepPoint, SweepResult,
 };
 pub use run::{
-    all_combos, combos_for, order_stream, order_stream_into, order_stream_with, run, trace_all,
-    trace_timed, BenchConfig, Combo, OrderedStream, SweepParam, TraceTimes,
+    all_combos, combos_for, order_stream, order_stream_into, run, trace_all, trace_timed,
+    BenchConfig, Combo, OrderedStream, SweepParam, TraceTimes,
 };
 pub use workload::{RayKind, Stream, Workload, WorkloadParams};

@@ -16,6 +16,7 @@
 //! | `local-sort` | the paper's key, sorted within cache-sized windows only | runs per window | Áfra et al. 2016 |
 
 use super::engines::Engines;
+use super::run::OrderedStream;
 use super::workload::{RayKind, Stream};
 use crate::bvh::entry::EntryCut;
 use crate::cluster::keys::{termination_point, KeyKind, Keys};
@@ -212,18 +213,22 @@ fn l2_bytes() -> Option<usize> {
     None
 }
 
-/// Orders one stored stream with `order` into `out` (buffers kept between calls): the keys of
-/// the ordering, then the one ordering engine (bucket pass + in-bucket sort + cluster cutting;
-/// for `local-sort`, the sort within each window of `local_window` rays).
-pub fn order_stream_as(
+/// [`order_stream_into`](super::order_stream_into) for any of the benchmark's orderings
+/// ([`BenchOrder`]): orders one stored stream with `order` into `out` (buffers kept between
+/// calls, ray-class cuts dropped): the keys of the ordering, then the one ordering engine
+/// (bucket pass + in-bucket sort + cluster cutting; for `local-sort`, the sort within each
+/// window of `local_window` rays).
+pub fn order_stream_with(
     stream: &Stream,
     order: BenchOrder,
     params: &ClusterParams,
     bounds: &Aabb,
     salt: u64,
     local_window: usize,
-    out: &mut StreamOrder<Ray>,
+    out: &mut OrderedStream,
 ) {
+    out.classes = None;
+    let out = &mut out.order;
     let rays = &stream.rays;
     let renderer = match order {
         BenchOrder::Generation => Some(Order::Generation),
@@ -394,8 +399,9 @@ mod tests {
         for shadow in [false, true] {
             let s = stream(20_000, shadow);
             for order in BenchOrder::ALL {
-                let mut o = StreamOrder::new();
-                order_stream_as(&s, order, &params, &bounds, 3, 4096, &mut o);
+                let mut ordered = OrderedStream::default();
+                order_stream_with(&s, order, &params, &bounds, 3, 4096, &mut ordered);
+                let o = &ordered.order;
                 let mut ids: Vec<u32> = o.records().iter().map(|r| r.id).collect();
                 ids.sort_unstable();
                 assert!(

@@ -3,7 +3,7 @@
 
 use super::counters::{self, CounterEvent, ROW_EVENTS};
 use super::engines::{BackendKind, Engine, Engines};
-use super::orderings::{default_local_window, order_stream_as, BenchOrder, ClassCuts};
+use super::orderings::{default_local_window, order_stream_with, BenchOrder, ClassCuts};
 use super::report::{BenchReport, ComboResult, StreamInfo, SweepPoint, SweepResult};
 use super::workload::{RayKind, Stream, Workload};
 use crate::backend::embree::EmbreeMode;
@@ -145,28 +145,6 @@ pub fn order_stream_into(
         salt,
         default_local_window(),
         out,
-    );
-}
-
-/// [`order_stream_into`] for any of the benchmark's orderings ([`BenchOrder`]).
-pub fn order_stream_with(
-    stream: &Stream,
-    order: BenchOrder,
-    params: &ClusterParams,
-    bounds: &Aabb,
-    salt: u64,
-    local_window: usize,
-    out: &mut OrderedStream,
-) {
-    out.classes = None;
-    order_stream_as(
-        stream,
-        order,
-        params,
-        bounds,
-        salt,
-        local_window,
-        &mut out.order,
     );
 }
 
