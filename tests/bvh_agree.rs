@@ -188,6 +188,14 @@ fn bounce_agree(name: &str, mesh: &Mesh, n: usize, seed: u64) -> Vec<RayHit> {
     rays
 }
 
+/// [`random_agree`] on `n` random rays (`seed`), then [`bounce_agree`] on 10 000 bounce rays
+/// (`seed + 1`) and [`occlusion_agree`] on those.
+fn agree_with_bounces(name: &str, mesh: &Mesh, n: usize, seed: u64) {
+    random_agree(name, mesh, n, seed);
+    let b = bounce_agree(name, mesh, 10_000, seed + 1);
+    occlusion_agree(name, mesh, &b);
+}
+
 #[test]
 fn agree_soup() {
     let m = soup(30_000, 11);
@@ -198,9 +206,7 @@ fn agree_soup() {
 #[test]
 fn agree_cornell() {
     let m = shared_scene("CornellBox.zip", "CornellBox-Original.obj");
-    random_agree("cornell", &m, 20_000, 13);
-    let b = bounce_agree("cornell", &m, 10_000, 14);
-    occlusion_agree("cornell", &m, &b);
+    agree_with_bounces("cornell", &m, 20_000, 13);
     let m = shared_scene("CornellBox.zip", "CornellBox-Sphere.obj");
     random_agree("cornell sphere", &m, 10_000, 15);
 }
@@ -216,9 +222,7 @@ fn agree_bunny() {
 #[test]
 fn agree_conference() {
     let m = shared_scene("conference.zip", "conference.obj");
-    random_agree("conference", &m, 20_000, 18);
-    let b = bounce_agree("conference", &m, 10_000, 19);
-    occlusion_agree("conference", &m, &b[..10_000]);
+    agree_with_bounces("conference", &m, 20_000, 18);
 }
 
 /// A copy of `rays` walked by `walk` in chunks of `per`.
