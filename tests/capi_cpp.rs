@@ -1,6 +1,7 @@
 //! The C++ host `examples/cpp/host.cpp`, compiled with g++ against `include/clustray.h` and
 //! the `libclustray.so` of this build through `pkg-config --cflags --libs clustray`, then run
-//! on the Cornell box; and run again, small, under valgrind when it is installed.
+//! (its closed-form checks on a square, then the Cornell box); and run again, small, under
+//! valgrind when it is installed.
 
 mod capi_support;
 
@@ -18,6 +19,7 @@ fn cpp_host_builds_with_warnings_as_errors_and_passes() {
     let out = stage.run(&[], &exe, &["scenes/cornell-box.obj"]);
     assert!(out.contains("clustered == random == generation"), "{out}");
     assert!(out.contains("rendered 64x64"), "{out}");
+    assert!(out.contains("all checks passed"), "{out}");
 
     // valgrind is part of the set-up (`make deps`): missing, it fails the test below; only an
     // explicit CLUSTRAY_SKIP_VALGRIND skips it.

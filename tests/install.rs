@@ -1,7 +1,7 @@
 //! `make install` into a temporary DESTDIR, and hosts built against that install alone: the
-//! C++ host `examples/cpp/host.cpp` through `pkg-config` (sysroot = DESTDIR), and the CMake
-//! host `examples/cmake/` through `find_package(clustray)` (`CMAKE_PREFIX_PATH` into DESTDIR),
-//! both run (and run under valgrind when it is installed); `make uninstall` removes exactly
+//! C++ host `examples/cpp/host.cpp` through `pkg-config` (sysroot = DESTDIR), and the same
+//! host as the CMake project `examples/cpp/` through `find_package(clustray)`
+//! (`CMAKE_PREFIX_PATH` into DESTDIR), both run (and run under valgrind when it is installed); `make uninstall` removes exactly
 //! what was installed.
 //!
 //! The library installed is the one this test build made (`SHARED_LIB=`, the cdylib next to
@@ -385,7 +385,7 @@ fn cmake_host_finds_the_package_in_the_install_alone() {
     let configure = run_ok(
         Command::new("cmake")
             .arg("-S")
-            .arg(root().join("examples/cmake"))
+            .arg(root().join("examples/cpp"))
             .arg("-B")
             .arg(&build)
             .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display()))

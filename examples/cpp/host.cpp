@@ -1,13 +1,17 @@
-// A C++ host of libclustray: loads a scene, traces a batch of rays in clustered and random
-// order and checks the hits agree exactly, checks occlusion against the hits, renders a small
-// image with its layers and AOVs while following its progress, and cancels a long render from
-// a second thread. Exit code 0 on success.
+// A C++ host of libclustray, built with g++ through pkg-config or with CMake through
+// find_package(clustray) (CMakeLists.txt). Always: makes a scene from arrays (a square of two
+// triangles), checks traced hits and occlusion against their closed forms on both backends,
+// and renders a tiny image whose background and square are checked too. Given a scene, also:
+// loads it, traces a batch of rays in clustered and random order and checks the hits agree
+// exactly, checks occlusion against the hits, renders a small image with its layers and AOVs
+// while following its progress, and cancels a long render from a second thread. Exit code 0
+// when every check passes.
 //
 //   g++ -std=c++17 -Wall -Wextra -Werror host.cpp $(pkg-config --cflags --libs clustray)
-//   ./a.out scenes/cornell-box.obj [--small]
+//   ./a.out [scenes/cornell-box.obj [--small [--leak]]]
 //
 // --small: few rays and a tiny image (for valgrind). --leak (after --small): deliberately
-// never releases the scene, so the leak check of the test can be seen to work.
+// never releases the scenes, so the leak check of the test can be seen to work.
 
 #include <clustray.h>
 
@@ -58,6 +62,13 @@ public:
         check(clustray_scene_new_from_obj(device.get(), path, &handle_),
               "clustray_scene_new_from_obj");
     }
+    // A scene from vertex positions (3 floats each) and triangles (3 indices each).
+    Scene(const Device& device, const float* positions, size_t vertices,
+          const uint32_t* indices, size_t triangles) {
+        check(clustray_scene_new_from_arrays(device.get(), positions, vertices, indices,
+                                             triangles, &handle_),
+              "clustray_scene_new_from_arrays");
+    }
     ~Scene() {
         if (!leak) clustray_scene_release(handle_);
     }
@@ -99,6 +110,110 @@ bool same_hit(const clustray_hit& a, const clustray_hit& b) {
     return std::memcmp(&a, &b, sizeof a) == 0;
 }
 
+bool near(float a, float b, float tol) { return std::fabs(a - b) <= tol; }
+
+// The square [-1, 1]^2 in the plane z = 0: triangle 0 below its diagonal y = x, 1 above.
+const float kPositions[] = {-1, -1, 0, 1, -1, 0, 1, 1, 0, -1, 1, 0};
+const uint32_t kIndices[] = {0, 1, 2, 0, 2, 3};
+
+// Rays straight down from z = 2 over [-1.5, 1.5]^2, off the square's edges and diagonal.
+// The direction has length 2, so a hit is at t = 1.
+std::vector<clustray_ray> grid_rays(int n) {
+    std::vector<clustray_ray> rays;
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < n; ++j) {
+            clustray_ray r{};
+            r.origin[0] = -1.5f + 3.0f * (float(i) + 0.5f) / float(n);
+            r.origin[1] = -1.5f + 3.0f * (float(j) + 0.3f) / float(n);
+            r.origin[2] = 2.0f;
+            r.direction[2] = -2.0f;
+            r.tnear = 0.0f;
+            r.tfar = INFINITY;
+            rays.push_back(r);
+        }
+    }
+    return rays;
+}
+
+// The square on one backend: hits, occlusion and a tiny image against their closed forms.
+void check_square(clustray_backend backend, const char* name) {
+    Device device(backend, 2);
+    Scene scene(device, kPositions, 4, kIndices, 2);
+
+    std::vector<clustray_ray> rays = grid_rays(12);
+    std::vector<clustray_hit> hits = scene.trace(rays, CLUSTRAY_ORDER_AUTO);
+    size_t inside = 0;
+    for (size_t k = 0; k < rays.size(); ++k) {
+        const float x = rays[k].origin[0], y = rays[k].origin[1];
+        const clustray_hit& h = hits[k];
+        const std::string what = std::string(name) + " ray " + std::to_string(k);
+        if (std::fabs(x) > 1.0f || std::fabs(y) > 1.0f) {
+            expect(h.primitive == CLUSTRAY_INVALID_ID && std::isinf(h.t), what + " misses");
+            continue;
+        }
+        ++inside;
+        // Barycentrics of the hit point (x, y) in triangle (v0, v1, v2) or (v0, v2, v3).
+        const bool lower = y < x;
+        const float u = lower ? (x - y) / 2 : (x + 1) / 2;
+        const float v = lower ? (y + 1) / 2 : (y - x) / 2;
+        expect(h.primitive == (lower ? 0u : 1u), what + " hits its triangle");
+        expect(near(h.t, 1.0f, 1e-5f), what + " hits at t = 1");
+        expect(near(h.u, u, 1e-5f) && near(h.v, v, 1e-5f), what + " barycentrics");
+        expect(h.normal[0] == 0.0f && h.normal[1] == 0.0f && near(h.normal[2], 4.0f, 1e-5f),
+               what + " normal cross(v1 - v0, v2 - v0) = (0, 0, 4)");
+    }
+    expect(inside > 0 && inside < rays.size(), "some rays hit, some miss");
+
+    // Occluded just beyond the square, free just before it.
+    std::vector<clustray_ray> beyond = rays, before = rays;
+    for (size_t k = 0; k < rays.size(); ++k) {
+        beyond[k].tfar = 1.01f;
+        before[k].tfar = 0.99f;
+    }
+    auto occ_beyond = scene.occluded(beyond, CLUSTRAY_ORDER_AUTO);
+    auto occ_before = scene.occluded(before, CLUSTRAY_ORDER_AUTO);
+    for (size_t k = 0; k < rays.size(); ++k) {
+        const bool hit = hits[k].primitive != CLUSTRAY_INVALID_ID;
+        expect(occ_beyond[k] == (hit ? 1 : 0) && occ_before[k] == 0,
+               std::string(name) + " occlusion of ray " + std::to_string(k));
+    }
+    std::printf("%s: %zu rays, %zu hits, as the closed form says\n", name, rays.size(), inside);
+
+    // A 16x16 image from z = 4 with a 60 degree field of view: the square covers the middle
+    // 43% of each axis. The corners see only the white environment (radiance 1); the middle
+    // is a grey Lambertian plane under that environment, so every pixel there has the same
+    // expected value, its albedo, strictly between 0 and 1.
+    clustray_render_options ro;
+    check(clustray_render_options_init(&ro), "clustray_render_options_init");
+    ro.width = ro.height = 16;
+    ro.spp = 16;
+    ro.max_depth = 3;
+    ro.use_camera = 1;
+    ro.camera = clustray_camera{{0, 0, 4}, {0, 0, 0}, {0, 1, 0}, 60.0f};
+    std::vector<float> rgba(16 * 16 * 4);
+    check(clustray_render(scene.get(), &ro, rgba.data(), rgba.size(), nullptr, 0, nullptr, 0),
+          "clustray_render");
+    auto pixel = [&](int px, int py, int c) { return rgba[4 * (16 * py + px) + c]; };
+    for (int c = 0; c < 3; ++c) {
+        expect(near(pixel(0, 0, c), 1.0f, 1e-4f) && near(pixel(15, 15, c), 1.0f, 1e-4f),
+               "corner pixels show the environment");
+    }
+    double mean = 0.0, lo = INFINITY, hi = -INFINITY;
+    for (int py = 6; py < 10; ++py) {
+        for (int px = 6; px < 10; ++px) {
+            const float g = pixel(px, py, 1);
+            expect(std::isfinite(g), "finite pixel");
+            mean += g / 16.0;
+            lo = std::fmin(lo, g);
+            hi = std::fmax(hi, g);
+        }
+    }
+    expect(mean > 0.05 && mean < 0.95, "the square is grey");
+    expect(hi - lo < 0.1 * mean, "the square is evenly lit");
+    std::printf("%s: rendered 16x16, background 1, square %.3f (%.3f..%.3f)\n", name, mean, lo,
+                hi);
+}
+
 std::vector<clustray_ray> random_rays(const Scene& scene, size_t n, uint32_t seed) {
     float lo[3], hi[3];
     check(clustray_scene_bounds(scene.get(), lo, hi), "clustray_scene_bounds");
@@ -118,9 +233,9 @@ std::vector<clustray_ray> random_rays(const Scene& scene, size_t n, uint32_t see
     return rays;
 }
 
-int run(const char* path, bool small) {
-    std::printf("clustray %s (ABI %d)\n", clustray_version(), CLUSTRAY_ABI_VERSION);
-
+// The loaded scene at `path`: errors, agreement between orders and threads, occlusion, a
+// render with its layers, AOVs and progress, and a cancelled render.
+void check_scene(const char* path, bool small) {
     // Errors come back as codes with a message naming the problem.
     clustray_device* no_device = nullptr;
     expect(clustray_device_new(CLUSTRAY_BACKEND_EMBREE, 0, nullptr) ==
@@ -291,20 +406,21 @@ int run(const char* path, bool small) {
     // after the flag (valgrind makes everything ~50x slower, so only bound it loosely there).
     expect(secs < (small ? 60.0 : 5.0), "cancellation is prompt");
     std::printf("cancelled after %.2f s\n", secs);
-    return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc < 2) {
-        std::fprintf(stderr, "usage: %s SCENE.obj [--small]\n", argv[0]);
-        return 2;
-    }
+    const char* scene = argc > 1 ? argv[1] : nullptr;
     bool small = argc > 2 && std::strcmp(argv[2], "--small") == 0;
     Scene::leak = argc > 3 && std::strcmp(argv[3], "--leak") == 0;
     try {
-        return run(argv[1], small);
+        std::printf("clustray %s (ABI %d)\n", clustray_version(), CLUSTRAY_ABI_VERSION);
+        check_square(CLUSTRAY_BACKEND_EMBREE, "embree");
+        check_square(CLUSTRAY_BACKEND_BVH, "bvh");
+        if (scene) check_scene(scene, small);
+        std::printf("all checks passed\n");
+        return 0;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "host: %s\n", e.what());
         return 1;
