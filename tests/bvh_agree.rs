@@ -13,17 +13,21 @@ use clustray::scene::Mesh;
 use glam::Vec3;
 use util::*;
 
-/// Distance to `prim` along the ray by our own watertight test (for judging ties).
-fn t_on(mesh: &Mesh, r: &Ray, prim: u32) -> Option<f32> {
-    // Trace a one-triangle mesh.
-    let [a, b, c] = mesh.triangle(prim as usize);
-    let one = Mesh {
+/// Triangle `prim` of `mesh` alone, as a mesh of its own.
+fn one_triangle(mesh: &Mesh, prim: usize) -> Mesh {
+    let [a, b, c] = mesh.triangle(prim);
+    Mesh {
         positions: vec![a.into(), b.into(), c.into()],
         normals: None,
         uvs: None,
         indices: vec![[0, 1, 2]],
         material_ids: vec![0],
-    };
+    }
+}
+
+/// Distance to `prim` along the ray by our own watertight test (for judging ties).
+fn t_on(mesh: &Mesh, r: &Ray, prim: u32) -> Option<f32> {
+    let one = one_triangle(mesh, prim as usize);
     let mut rh = RayHit::new(*r);
     rh.ray.tfar = f32::INFINITY;
     Bvh::build(&one).intersect1(&mut rh);
@@ -226,6 +230,11 @@ fn agree_conference() {
 }
 
 /// A copy of `rays` walked by `walk` in chunks of `per`.
+/// A closest-hit walk of a chunk of rays.
+type HitWalk<'a> = dyn Fn(&mut [RayHit]) + 'a;
+/// An occlusion walk of a chunk of rays.
+type ShadowWalk<'a> = dyn Fn(&mut [Ray]) + 'a;
+
 fn in_chunks<T: Clone>(rays: &[T], per: usize, mut walk: impl FnMut(&mut [T])) -> Vec<T> {
     let mut out = rays.to_vec();
     for ch in out.chunks_mut(per) {
@@ -701,14 +710,7 @@ fn alpha_filter_is_exact_on_every_isa_and_walk() {
     // Brute force: every triangle alone, unfiltered, each ray to infinity.
     let mut cands: Vec<Vec<(f32, u32, f32, f32)>> = vec![Vec::new(); rays.len()];
     for k in 0..mesh.triangle_count() {
-        let [a, b, c] = mesh.triangle(k);
-        let one = Mesh {
-            positions: vec![a.into(), b.into(), c.into()],
-            normals: None,
-            uvs: None,
-            indices: vec![[0, 1, 2]],
-            material_ids: vec![0],
-        };
+        let one = one_triangle(&mesh, k);
         let mut h = rays.clone();
         Bvh::build(&one).intersect_rays::<false>(&mut h, &mut Counters::default());
         for (i, r) in h.iter().enumerate() {
@@ -786,32 +788,34 @@ fn alpha_filter_is_exact_on_every_isa_and_walk() {
     for isa in Isa::all_available() {
         let mut bvh = plain.clone().with_isa(isa).expect("available");
         bvh.set_hit_filter(Some(std::sync::Arc::new(Checker)));
-        let mut c = Counters::default();
-        let mut h = rays.clone();
-        bvh.intersect_rays::<false>(&mut h, &mut c);
-        check_hits(&format!("{isa} single"), &h);
-        let h = in_chunks(&rays, per, |ch| {
-            bvh.intersect_cluster::<true>(ch, &params, &mut c)
-        });
-        check_hits(&format!("{isa} cluster"), &h);
-        let h = in_chunks(&rays, per, |ch| {
-            let plain_rays: Vec<Ray> = ch.iter().map(|r| r.ray).collect();
-            let cut = bvh.entry_cut(&plain_rays, 16);
-            bvh.intersect_from_cut::<false>(&cut, ch, &mut c);
-        });
-        check_hits(&format!("{isa} entry cut"), &h);
-        let mut s = shadow.clone();
-        bvh.occluded_rays::<false>(&mut s, &mut c);
-        check_blocked(&format!("{isa} single"), &s);
-        let s = in_chunks(&shadow, per, |ch| {
-            bvh.occluded_cluster::<false>(ch, &params, &mut c)
-        });
-        check_blocked(&format!("{isa} cluster"), &s);
-        let s = in_chunks(&shadow, per, |ch| {
-            let cut = bvh.entry_cut(ch, 16);
-            bvh.occluded_from_cut::<false>(&cut, ch, &mut c);
-        });
-        check_blocked(&format!("{isa} entry cut"), &s);
+        // Each walk, closest hit and occlusion, on chunks of `per` rays (the single-ray
+        // walks do not care); counts unused.
+        let fresh = Counters::default;
+        let walks: [(&str, &HitWalk, &ShadowWalk); 3] = [
+            (
+                "single",
+                &|ch| bvh.intersect_rays::<false>(ch, &mut fresh()),
+                &|ch| bvh.occluded_rays::<false>(ch, &mut fresh()),
+            ),
+            (
+                "cluster",
+                &|ch| bvh.intersect_cluster::<true>(ch, &params, &mut fresh()),
+                &|ch| bvh.occluded_cluster::<false>(ch, &params, &mut fresh()),
+            ),
+            (
+                "entry cut",
+                &|ch| {
+                    let plain_rays: Vec<Ray> = ch.iter().map(|r| r.ray).collect();
+                    let cut = bvh.entry_cut(&plain_rays, 16);
+                    bvh.intersect_from_cut::<false>(&cut, ch, &mut fresh());
+                },
+                &|ch| bvh.occluded_from_cut::<false>(&bvh.entry_cut(ch, 16), ch, &mut fresh()),
+            ),
+        ];
+        for (walk, hit, occluded) in walks {
+            check_hits(&format!("{isa} {walk}"), &in_chunks(&rays, per, hit));
+            check_blocked(&format!("{isa} {walk}"), &in_chunks(&shadow, per, occluded));
+        }
         eprintln!("{isa}: {hits} hits, {holes} rays through a hole: exact in every walk");
     }
 }
