@@ -116,7 +116,7 @@ fn entry(n: &Node, tn: &[f32; ARITY], i: usize) -> Entry {
     }
 }
 
-/// Starts loading inner node `child` (a software prefetch without `unsafe`): the load is
+/// Starts loading inner node `child` (a software prefetch in safe code): the load is
 /// issued now and the traversal goes on while it is in flight, so the node is likely cached
 /// when popped. Measured: +7% single-ray random-order throughput on 1M triangles; doing the
 /// same for leaf packs gave nothing.

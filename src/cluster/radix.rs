@@ -3,7 +3,7 @@
 //! Each pass: every chunk of the input counts its digits (in parallel); a prefix sum over
 //! (digit, chunk) gives each chunk a disjoint output segment per digit; the output slice is cut
 //! into those segments with `split_at_mut`, so every chunk scatters into its own segments in
-//! parallel without `unsafe`. Stability makes the result independent of the chunking, hence of
+//! parallel in safe code. Stability makes the result independent of the chunking, hence of
 //! the thread count. A pass in which every item has the same digit moves nothing and is
 //! skipped. The scratch buffer is the caller's, so a renderer that sorts every depth of every
 //! pass allocates it once.
