@@ -64,7 +64,8 @@
 //! # }
 //! ```
 #![warn(missing_docs)]
-// `unsafe` lives only in the FFI layers (`embree`, `openexr`, `capi`), which allow it.
+// `unsafe` lives only in the FFI layers (`embree`, `openexr`, `capi`) and the CPU-dispatch module
+// (`bvh/simd.rs`: kernels compiled for an instruction set chosen at run time), which allow it.
 #![deny(unsafe_code)]
 // `!(x > 0.0)` is used on purpose: it is true for NaN, which must be rejected too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
