@@ -190,4 +190,13 @@ fn bunny_build() {
     eprintln!("bunny: {s:?}");
     assert!(s.sah_cost.is_finite() && s.sah_cost > 1.0);
     assert!(s.max_depth < 70);
+    // The SAH-optimal collapse fills the wide nodes: 75% of the slots here (a greedy collapse,
+    // opening the largest child until the node is full, filled 57%).
+    let used: usize = bvh
+        .nodes()
+        .iter()
+        .map(|n| n.child.iter().filter(|&&c| c != EMPTY_CHILD).count())
+        .sum();
+    let fill = used as f64 / (ARITY * s.nodes) as f64;
+    assert!(fill > 0.7, "{:.1}% of the node slots used", 100.0 * fill);
 }

@@ -1,6 +1,6 @@
 //! Parallel binned-SAH build of a binary tree, collapsed into the wide [`Node`] tree.
 
-use super::{Node, Tri, ARITY, EMPTY_CHILD, LEAF_BIT};
+use super::{Node, Tri};
 use crate::scene::{Aabb, Mesh};
 use glam::Vec3;
 
@@ -14,7 +14,7 @@ pub(crate) const C_TRAV: f32 = 2.0;
 pub(crate) const C_TRI: f32 = 1.0;
 /// Cost of testing a leaf's pack of four triangles (one four-lane pass, like a node test),
 /// used for the leaf-or-split decision.
-const C_PACK: f32 = 2.0;
+pub(crate) const C_PACK: f32 = 2.0;
 /// Below this depth splits are SAH; deeper ones are object-median splits, which bounds the
 /// tree depth (and so the traversal stacks) for any input.
 const SAH_DEPTH: u32 = 40;
@@ -51,9 +51,9 @@ const PAR_BIN: usize = 65536;
 const MAX_COORD: f32 = 1.844e18;
 
 #[derive(Clone, Copy)]
-struct PrimRef {
-    bb: Aabb,
-    idx: u32,
+pub(crate) struct PrimRef {
+    pub bb: Aabb,
+    pub idx: u32,
 }
 
 impl PrimRef {
@@ -63,17 +63,12 @@ impl PrimRef {
     }
 }
 
-enum BNode {
+/// A node of the binary build tree; a subtree's references are one contiguous range.
+pub(crate) enum BNode {
+    /// References `start..start + count`.
     Leaf { bb: Aabb, start: u32, count: u32 },
+    /// Two subtrees, the left one's references first.
     Inner { bb: Aabb, kids: Box<[BNode; 2]> },
-}
-
-impl BNode {
-    fn bb(&self) -> &Aabb {
-        match self {
-            BNode::Leaf { bb, .. } | BNode::Inner { bb, .. } => bb,
-        }
-    }
 }
 
 #[derive(Clone, Copy)]
@@ -140,30 +135,7 @@ pub(crate) fn build(mesh: &Mesh, params: BuildParams) -> Built {
         (Some(n), d)
     };
 
-    let mut out = Out {
-        nodes: Vec::with_capacity(refs.len() / 4 + 1),
-        tris: Vec::with_capacity(refs.len() + refs.len() / 2),
-        leaves: 0,
-        refs: &refs,
-        mesh,
-    };
-    match &root {
-        None => out.nodes.push(Node::EMPTY),
-        Some(leaf @ BNode::Leaf { .. }) => {
-            out.nodes.push(Node::EMPTY);
-            let (enc, cnt) = collapse(leaf, &mut out);
-            out.nodes[0].set(0, leaf.bb(), enc, cnt);
-        }
-        Some(inner) => {
-            collapse(inner, &mut out);
-        }
-    }
-    let Out {
-        nodes,
-        tris,
-        leaves,
-        ..
-    } = out;
+    let (nodes, tris, leaves) = super::collapse::collapse(root.as_ref(), &refs, mesh);
     Built {
         nodes,
         tris,
@@ -406,80 +378,5 @@ fn partition(refs: &mut [PrimRef], pred: impl Fn(&PrimRef) -> bool) -> usize {
         refs.swap(i, j - 1);
         i += 1;
         j -= 1;
-    }
-}
-
-/// Output of the collapse: wide nodes in pre-order and the leaf triangles in leaf order, each
-/// leaf starting at a multiple of four.
-struct Out<'a> {
-    nodes: Vec<Node>,
-    tris: Vec<Tri>,
-    leaves: usize,
-    refs: &'a [PrimRef],
-    mesh: &'a Mesh,
-}
-
-/// Never-hit padding between leaves.
-const PAD: Tri = Tri {
-    v0: [f32::NAN; 3],
-    v1: [f32::NAN; 3],
-    v2: [f32::NAN; 3],
-    prim: u32::MAX,
-};
-
-/// Collapses the binary subtree `node` into wide nodes appended to `out` (pre-order).
-/// Returns the child-slot encoding and triangle count (0 for inner nodes).
-fn collapse(node: &BNode, out: &mut Out) -> (u32, u32) {
-    match node {
-        BNode::Leaf { start, count, .. } => {
-            out.leaves += 1;
-            if *count == 0 {
-                return (EMPTY_CHILD, 0);
-            }
-            let first = out.tris.len();
-            let (s, n) = (*start as usize, *count as usize);
-            for r in &out.refs[s..s + n] {
-                let [a, b, c] = out.mesh.indices[r.idx as usize];
-                out.tris.push(Tri {
-                    v0: out.mesh.positions[a as usize],
-                    v1: out.mesh.positions[b as usize],
-                    v2: out.mesh.positions[c as usize],
-                    prim: r.idx,
-                });
-            }
-            while !out.tris.len().is_multiple_of(4) {
-                out.tris.push(PAD);
-            }
-            (LEAF_BIT | first as u32, *count)
-        }
-        BNode::Inner { kids, .. } => {
-            let mut slots: Vec<&BNode> = vec![&kids[0], &kids[1]];
-            while slots.len() < ARITY {
-                // Open the inner child of largest area.
-                let mut pick = None;
-                let mut best = f32::NEG_INFINITY;
-                for (i, s) in slots.iter().enumerate() {
-                    if let BNode::Inner { bb, .. } = s {
-                        let a = bb.surface_area();
-                        if a > best {
-                            best = a;
-                            pick = Some(i);
-                        }
-                    }
-                }
-                let Some(i) = pick else { break };
-                if let BNode::Inner { kids, .. } = slots[i] {
-                    slots[i] = &kids[0];
-                    slots.push(&kids[1]);
-                }
-            }
-            let idx = out.nodes.len();
-            out.nodes.push(Node::EMPTY);
-            for (i, s) in slots.iter().enumerate() {
-                let (enc, cnt) = collapse(s, out);
-                out.nodes[idx].set(i, s.bb(), enc, cnt);
-            }
-            (idx as u32, 0)
-        }
     }
 }

@@ -34,6 +34,7 @@ macro_rules! walk_kernels {
 
 mod builder;
 mod cluster;
+mod collapse;
 pub mod entry;
 mod frustum;
 mod simd;
