@@ -1,4 +1,4 @@
-//! Parallel binned-SAH build of a binary tree, collapsed into the wide [`Node`] tree.
+//! Parallel binned-SAH build of a binary tree; [`super::collapse`] makes it the wide [`Node`] tree.
 
 use super::{Node, Tri};
 use crate::scene::{Aabb, Mesh};
