@@ -12,7 +12,7 @@
 //! operation on every path, and a fused multiply-add is fused on every path (the baseline
 //! computes it exactly, [`fma_lanes`]).
 //!
-//! Soundness rests on two rules. The AVX tokens ([`Avx2`], [`Avx512`]) are made only in the
+//! Soundness rests on two rules. The AVX tokens ([`x86::Avx2`], [`x86::Avx512`]) are made only in the
 //! `#[target_feature]` entry functions below, which [`dispatch`] calls only for an ISA a
 //! [`Selected`] confirmed at run time. The AVX lane types have private fields and are made only
 //! through a token ([`Make`]), so a lane value exists only on a CPU that runs its instructions.

@@ -348,7 +348,7 @@ impl LastOccluder {
     }
 }
 
-/// What a walk of the tree looks for: the closest hit or any hit. The walk ([`walk_in`]) is
+/// What a walk of the tree looks for: the closest hit or any hit. The walk ([`walk`]) is
 /// one; a query says how a leaf is tested, which children come next and when the walk ends.
 pub(crate) trait Query {
     /// Tests the triangles of leaf slot `child` (`count` of them); true ends the walk.

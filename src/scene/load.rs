@@ -1,4 +1,4 @@
-//! Wavefront OBJ + MTL loading into one [`Mesh`], its materials and their textures.
+//! Wavefront OBJ + MTL loading into one [`super::Mesh`], its materials and their textures.
 //!
 //! The OBJ is parsed in parallel by `obj/` (errors name `file:line` and the offending
 //! token), its material libraries by `obj/mtl.rs`, and each texture file they name is decoded
