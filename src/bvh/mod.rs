@@ -244,7 +244,9 @@ impl Bvh {
         let build_time = t0.elapsed();
         let n = mesh.triangle_count();
         let node_bytes = b.nodes.len() * std::mem::size_of::<Node>();
-        let packs: Vec<Tri4> = b.tris.chunks(4).map(Tri4::pack).collect();
+        // Both arrays are read at random by every ray: huge pages (see `memory::huge_vec`).
+        let mut packs: Vec<Tri4> = crate::memory::huge_vec(b.tris.len().div_ceil(4));
+        packs.extend(b.tris.chunks(4).map(Tri4::pack));
         drop(b.tris);
         let triangle_bytes = packs.len() * std::mem::size_of::<Tri4>();
         let per = |x: usize| if n == 0 { 0.0 } else { x as f64 / n as f64 };
@@ -263,7 +265,7 @@ impl Bvh {
                 bytes_per_triangle: per(node_bytes + triangle_bytes),
                 sah_cost: 0.0,
             },
-            nodes: b.nodes,
+            nodes: crate::memory::into_huge(b.nodes),
             packs,
             isa: Selected::configured(),
         };

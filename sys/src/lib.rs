@@ -33,3 +33,46 @@ pub mod embree {
 pub mod openexr {
     include!(concat!(env!("OUT_DIR"), "/openexr.rs"));
 }
+
+/// The one libc call clustray makes itself: `madvise(2)`, to ask for transparent huge pages.
+pub mod os {
+    /// Asks the kernel to back the pages of `[addr, addr + len)` with transparent huge pages
+    /// (2 MiB on x86-64) when they are first touched (`madvise(MADV_HUGEPAGE)`); returns whether
+    /// the kernel took the advice. Only whole 4 KiB pages inside the range are advised. A hint:
+    /// it changes neither the contents nor the validity of any memory, so any range is safe to
+    /// pass (an unmapped one is refused with `ENOMEM`). On kernels whose
+    /// `/sys/kernel/mm/transparent_hugepage/enabled` is `madvise` (Ubuntu's and many distributions'
+    /// default) this is what gives a big, randomly read array huge pages; with `always` it
+    /// changes nothing, with `never` it is ignored. Always `false` off Linux.
+    pub fn advise_huge_pages(addr: *const u8, len: usize) -> bool {
+        const PAGE: usize = 4096;
+        let start = (addr as usize).div_ceil(PAGE) * PAGE;
+        let end = (addr as usize).saturating_add(len) / PAGE * PAGE;
+        if end <= start {
+            return false;
+        }
+        advise(start, end - start)
+    }
+
+    #[cfg(target_os = "linux")]
+    fn advise(start: usize, len: usize) -> bool {
+        /// `MADV_HUGEPAGE` from `<sys/mman.h>` (the same value on every Linux architecture).
+        const MADV_HUGEPAGE: core::ffi::c_int = 14;
+        extern "C" {
+            fn madvise(
+                addr: *mut core::ffi::c_void,
+                len: usize,
+                advice: core::ffi::c_int,
+            ) -> core::ffi::c_int;
+        }
+        // SAFETY: `start` is page-aligned as madvise requires; MADV_HUGEPAGE only sets a flag on
+        // the mappings in the range (no memory is read, written, freed or remapped), and a range
+        // that is not mapped makes the call fail with ENOMEM rather than touch anything.
+        unsafe { madvise(start as *mut core::ffi::c_void, len, MADV_HUGEPAGE) == 0 }
+    }
+
+    #[cfg(not(target_os = "linux"))]
+    fn advise(_start: usize, _len: usize) -> bool {
+        false
+    }
+}
