@@ -43,3 +43,13 @@ pub fn into_huge<T: Copy>(v: Vec<T>) -> Vec<T> {
     h.extend_from_slice(&v);
     h
 }
+
+/// Gives `v` room for `n` values, on huge pages (as [`huge_vec`]) when it has to grow to
+/// 8 MiB or more; its values move along. For buffers sized once per render and refilled.
+pub fn reserve_huge<T>(v: &mut Vec<T>, n: usize) {
+    if v.capacity() < n {
+        let mut h = huge_vec(n);
+        h.append(v);
+        *v = h;
+    }
+}

@@ -66,6 +66,7 @@ fn resize_for_overwrite<T: Copy>(v: &mut Vec<T>, n: usize, fill: T) {
     if v.len() >= n {
         v.truncate(n);
     } else {
+        crate::memory::reserve_huge(v, n);
         v.resize(n, fill);
     }
 }

@@ -70,6 +70,9 @@ impl PathAccum {
     pub fn reset(&mut self, n: usize) {
         // `take` zeroes what a pass used; only growth allocates.
         if self.light.len() < n {
+            // Credited at random in cluster order: huge pages (see `memory::huge_vec`).
+            crate::memory::reserve_huge(&mut self.light, n);
+            crate::memory::reserve_huge(&mut self.aov, n);
             self.light.resize_with(n, LightCells::default);
             self.aov.resize_with(n, AovCells::default);
         }

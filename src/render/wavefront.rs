@@ -142,11 +142,17 @@ impl PassBuffers {
     /// for the clustered order, the shadow buffer only when shadow rays get clusters of their
     /// own.
     fn reset(&mut self, n: usize, keys: bool, own_shadows: bool) {
+        let (kn, sn) = (if keys { n } else { 0 }, if own_shadows { n } else { 0 });
+        let skn = if keys { sn } else { 0 };
+        // Written by every depth, read in cluster order: huge pages (see `memory::huge_vec`).
+        crate::memory::reserve_huge(&mut self.born, n);
+        crate::memory::reserve_huge(&mut self.keys, kn);
+        crate::memory::reserve_huge(&mut self.shadows, sn);
+        crate::memory::reserve_huge(&mut self.shadow_keys, skn);
         self.born.resize(n, PathRay::default());
-        self.keys.resize(if keys { n } else { 0 }, 0);
-        let sn = if own_shadows { n } else { 0 };
+        self.keys.resize(kn, 0);
         self.shadows.resize(sn, ShadowRay::default());
-        self.shadow_keys.resize(if keys { sn } else { 0 }, 0);
+        self.shadow_keys.resize(skn, 0);
         self.regions.clear();
         self.shadow_regions.clear();
     }

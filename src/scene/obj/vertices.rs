@@ -76,9 +76,11 @@ pub(crate) fn index_mesh(
     // Number the vertices: each used position's first key, then its extra keys.
     let mut first = vec![u32::MAX; positions.len()];
     let mut extra_idx = vec![0u32; extra.len()];
-    let mut out_pos = Vec::new();
-    let mut out_uv = Vec::new();
-    let mut out_n = Vec::new();
+    // Shading reads the mesh at random, hit by hit: huge pages (see `memory::huge_vec`).
+    let vertices = positions.len() + extra.len();
+    let mut out_pos = crate::memory::huge_vec(vertices);
+    let mut out_uv = crate::memory::huge_vec(if has_uv { vertices } else { 0 });
+    let mut out_n = crate::memory::huge_vec(if has_n { vertices } else { 0 });
     let mut push = |v: u32, k: u64| {
         let (t, n) = unkey(k);
         out_pos.push(positions[v as usize]);
@@ -109,8 +111,10 @@ pub(crate) fn index_mesh(
 
     // Triangle indices and materials, chunk by chunk into their place.
     let total: usize = tris.iter().map(|t| t.v.len()).sum();
-    let mut indices = vec![[0u32; 3]; total];
-    let mut material_ids = vec![0u32; total];
+    let mut indices = crate::memory::huge_vec(total);
+    indices.resize(total, [0u32; 3]);
+    let mut material_ids = crate::memory::huge_vec(total);
+    material_ids.resize(total, 0u32);
     let mut parts = Vec::with_capacity(tris.len());
     let (mut ri, mut rm) = (&mut indices[..], &mut material_ids[..]);
     for t in tris {
