@@ -53,3 +53,55 @@ pub fn reserve_huge<T>(v: &mut Vec<T>, n: usize) {
         *v = h;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The `VmFlags` of the mapping holding `addr`, from `/proc/self/smaps` (`None` where there
+    /// is no such file).
+    fn vm_flags(addr: usize) -> Option<String> {
+        let smaps = std::fs::read_to_string("/proc/self/smaps").ok()?;
+        let mut inside = false;
+        for line in smaps.lines() {
+            let range = line
+                .split_whitespace()
+                .next()
+                .and_then(|r| r.split_once('-'));
+            if let Some((a, b)) = range {
+                if let (Ok(a), Ok(b)) = (usize::from_str_radix(a, 16), usize::from_str_radix(b, 16))
+                {
+                    inside = a <= addr && addr < b;
+                    continue;
+                }
+            }
+            if inside {
+                if let Some(flags) = line.strip_prefix("VmFlags:") {
+                    return Some(flags.to_string());
+                }
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn big_buffers_are_advised_huge_and_keep_their_values() {
+        let mut v: Vec<u64> = (0..1000).collect();
+        reserve_huge(&mut v, 4 << 20); // 32 MiB
+        assert!(v.capacity() >= 4 << 20);
+        assert!(v.iter().copied().eq(0..1000), "values moved along");
+        // Where the kernel has transparent huge pages, the mapping carries the advice ("hg").
+        if std::path::Path::new("/sys/kernel/mm/transparent_hugepage/enabled").exists() {
+            let mid = v.as_ptr() as usize + (16 << 20);
+            let flags = vm_flags(mid).expect("smaps lists the buffer's mapping");
+            assert!(
+                flags.split_whitespace().any(|f| f == "hg"),
+                "VmFlags:{flags}"
+            );
+        }
+        let small: Vec<u8> = huge_vec(1 << 20);
+        assert!(small.capacity() >= 1 << 20);
+        let moved = into_huge((0..3u32).collect());
+        assert_eq!(moved, vec![0, 1, 2]);
+    }
+}
