@@ -367,19 +367,20 @@ pub(crate) fn scene_from_arrays(positions: &[f32], indices: &[u32]) -> Result<Sc
             i / 3
         )));
     }
-    let mesh = Mesh {
-        positions: positions
-            .chunks_exact(3)
-            .map(|p| [p[0], p[1], p[2]])
-            .collect(),
+    // Rendering reads the mesh at random, hit by hit: huge pages, as the OBJ loader's mesh.
+    let ntris = indices.len() / 3;
+    let mut mesh = Mesh {
+        positions: crate::memory::huge_vec(nverts),
         normals: None,
         uvs: None,
-        indices: indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect(),
-        material_ids: vec![0; indices.len() / 3],
+        indices: crate::memory::huge_vec(ntris),
+        material_ids: crate::memory::huge_vec(ntris),
     };
+    mesh.positions
+        .extend(positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]));
+    mesh.indices
+        .extend(indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]));
+    mesh.material_ids.resize(ntris, 0);
     let camera = CameraDesc::framing(&mesh.bounds());
     Ok(Scene {
         mesh,
