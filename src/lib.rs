@@ -73,6 +73,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub use error::{Error, Result, SettingError};
+pub use memory::huge_page_policy;
 
 pub mod backend;
 pub mod bench;

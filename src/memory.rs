@@ -54,9 +54,35 @@ pub fn reserve_huge<T>(v: &mut Vec<T>, n: usize) {
     }
 }
 
+/// The kernel's transparent-huge-page policy: the bracketed word of
+/// `/sys/kernel/mm/transparent_hugepage/enabled` (`always`, `madvise` or `never`); `None` where
+/// the kernel has no such file. With `never` the arrays clustray advises stay on 4 KiB pages,
+/// and big scenes trace ~20% slower (BENCHMARKS.md, "Fifth session on the EPYC").
+pub fn huge_page_policy() -> Option<String> {
+    let text = std::fs::read_to_string("/sys/kernel/mm/transparent_hugepage/enabled").ok()?;
+    bracketed(&text).map(str::to_string)
+}
+
+/// The word between `[` and `]` in `text`.
+fn bracketed(text: &str) -> Option<&str> {
+    let (_, rest) = text.split_once('[')?;
+    let (word, _) = rest.split_once(']')?;
+    Some(word)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_policy_is_the_bracketed_word() {
+        assert_eq!(bracketed("always [madvise] never\n"), Some("madvise"));
+        assert_eq!(bracketed("[always] madvise never"), Some("always"));
+        assert_eq!(bracketed("always madvise never"), None);
+        if let Some(p) = huge_page_policy() {
+            assert!(["always", "madvise", "never"].contains(&p.as_str()), "{p}");
+        }
+    }
 
     /// The `VmFlags` of the mapping holding `addr`, from `/proc/self/smaps` (`None` where there
     /// is no such file).

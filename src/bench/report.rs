@@ -249,6 +249,11 @@ pub struct BenchReport {
     /// reports written before the runtime dispatch.
     #[serde(default)]
     pub bvh_isa: Option<String>,
+    /// The kernel's transparent-huge-page policy while the benchmark ran
+    /// ([`crate::huge_page_policy`]: `always`, `madvise`, `never`); with `never` the BVH's
+    /// arrays sit on 4 KiB pages. Absent where unknown and in reports written before it.
+    #[serde(default)]
+    pub huge_pages: Option<String>,
     /// Seconds to build the workload.
     pub workload_s: f64,
     /// Git commit of the build, when known (`CLUSTRAY_COMMIT` at build time or `git`).
@@ -360,6 +365,13 @@ impl BenchReport {
         }
         if let Some(h) = &self.hw_counters {
             let _ = writeln!(s, "hardware counters: {h}");
+        }
+        if let Some(p) = &self.huge_pages {
+            let why = match p.as_str() {
+                "never" => ": the BVH's arrays stay on 4 KiB pages (slower on big scenes)",
+                _ => "",
+            };
+            let _ = writeln!(s, "transparent huge pages: {p}{why}");
         }
         let hw = self
             .results

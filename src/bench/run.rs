@@ -595,6 +595,7 @@ pub fn run(
             ROW_EVENTS.map(CounterEvent::name).join(", ")
         )
     }));
+    report.huge_pages = crate::huge_page_policy();
     report.local_window = Some(cfg.local_window);
     report.orderings =
         orders

@@ -358,6 +358,7 @@ fn stats_json(
         "passes": stats.passes,
         "mrays_per_s": stats.total_rays() as f64 / stats.seconds.max(1e-9) / 1e6,
         "max_rss_bytes": peak_rss(),
+        "huge_pages": clustray::huge_page_policy(),
         "depths": depths,
         "auto_probe": stats.auto_probe.map(|p| serde_json::json!({
             "pixels": p.pixels,
