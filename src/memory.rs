@@ -54,6 +54,31 @@ pub fn reserve_huge<T>(v: &mut Vec<T>, n: usize) {
     }
 }
 
+/// Makes `v` `n` long (on huge pages as [`reserve_huge`]), the new values made by `make` on
+/// every worker thread at once. Why: the first write to a fresh page costs the kernel's
+/// clearing of it, and on the virtual machines measured that runs at under 1 GB/s; a render's
+/// ~200 MB of buffers filled by one thread cost ~0.2 s of wall-clock time (BENCHMARKS.md,
+/// "first touch"). Shrinking only truncates.
+pub fn resize_parallel<T, F>(v: &mut Vec<T>, n: usize, make: F)
+where
+    T: Send,
+    F: Fn() -> T + Sync + Send,
+{
+    use rayon::prelude::*;
+    if v.len() >= n {
+        v.truncate(n);
+        return;
+    }
+    reserve_huge(v, n);
+    let extra = n - v.len();
+    v.par_extend(
+        (0..extra)
+            .into_par_iter()
+            .with_min_len(1 << 14)
+            .map(|_| make()),
+    );
+}
+
 /// The kernel's transparent-huge-page policy: the bracketed word of
 /// `/sys/kernel/mm/transparent_hugepage/enabled` (`always`, `madvise` or `never`); `None` where
 /// the kernel has no such file. With `never` the arrays clustray advises stay on 4 KiB pages,
@@ -108,6 +133,17 @@ mod tests {
             }
         }
         None
+    }
+
+    #[test]
+    fn parallel_resizes_fill_grow_and_truncate() {
+        let mut v = vec![7u32; 3];
+        resize_parallel(&mut v, 100_000, || 9);
+        assert_eq!(v.len(), 100_000);
+        assert_eq!(&v[..4], &[7, 7, 7, 9]);
+        assert!(v[3..].iter().all(|&x| x == 9));
+        resize_parallel(&mut v, 2, || 1);
+        assert_eq!(v, vec![7, 7]);
     }
 
     #[test]

@@ -62,13 +62,8 @@ pub struct StreamOrder<T> {
 
 /// Makes `v` `n` long; only elements beyond its old length are written (the caller overwrites
 /// every element anyway).
-fn resize_for_overwrite<T: Copy>(v: &mut Vec<T>, n: usize, fill: T) {
-    if v.len() >= n {
-        v.truncate(n);
-    } else {
-        crate::memory::reserve_huge(v, n);
-        v.resize(n, fill);
-    }
+fn resize_for_overwrite<T: Copy + Send + Sync>(v: &mut Vec<T>, n: usize, fill: T) {
+    crate::memory::resize_parallel(v, n, || fill);
 }
 
 /// The key a record has in `order` (0 for generation), from its born index.
@@ -97,18 +92,22 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
     /// Orders the live records of `born`. `regions` lists the runs of `born` that hold records
     /// (`start`, `len` live records), in born order; `keys` is indexed like `born` and read only
     /// for the clustered order (`key_bits` significant bits, at most 32). `salt` varies the
-    /// random order between streams.
+    /// random order between streams. The records may be of another type `U` that converts into
+    /// `T` (a caller ordering two kinds of records into one set of slots, one after the other).
     #[allow(clippy::too_many_arguments)]
-    pub fn order(
+    pub fn order<U>(
         &mut self,
         order: Order,
         params: &ClusterParams,
         salt: u64,
         key_bits: u32,
-        born: &[T],
+        born: &[U],
         keys: &[u32],
         regions: &[Cluster],
-    ) {
+    ) where
+        U: Copy + Sync,
+        T: From<U>,
+    {
         let n: usize = regions.iter().map(|r| r.len as usize).sum();
         // Every slot is overwritten below: only growth writes the fill value.
         resize_for_overwrite(&mut self.ordered, n, T::default());
@@ -132,7 +131,10 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
                 .zip(parts)
                 .with_min_len(64)
                 .for_each(|(r, out)| {
-                    out.copy_from_slice(&born[r.start as usize..(r.start + r.len) as usize])
+                    let from = &born[r.start as usize..(r.start + r.len) as usize];
+                    for (o, &b) in out.iter_mut().zip(from) {
+                        *o = T::from(b);
+                    }
                 });
             self.keys.clear();
             fixed_chunks(n, params.max_cluster, &mut self.clusters);
@@ -300,8 +302,8 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
 /// pass puts them into 256 buckets by the key's top bits, each bucket is then sorted on the rest
 /// of the key while it sits in cache, and each record is copied once, from its born place
 /// straight into its slot.
-fn bucket_pass<T, K>(
-    born: &[T],
+fn bucket_pass<U, T, K>(
+    born: &[U],
     regions: &[Cluster],
     key_bits: u32,
     key: &K,
@@ -309,7 +311,8 @@ fn bucket_pass<T, K>(
     out: &mut [T],
     out_keys: &mut [u32],
 ) where
-    T: Copy + Default + Send + Sync,
+    U: Copy + Sync,
+    T: Copy + Default + Send + Sync + From<U>,
     K: Fn(usize) -> u32 + Sync,
 {
     let n = out.len();
@@ -408,7 +411,7 @@ fn bucket_pass<T, K>(
                     p
                 };
                 for ((r, k), &w) in recs.iter_mut().zip(ks.iter_mut()).zip(sorted) {
-                    *r = born[w as u32 as usize];
+                    *r = T::from(born[w as u32 as usize]);
                     *k = (w >> 32) as u32;
                 }
             },

@@ -73,8 +73,8 @@ impl PathAccum {
             // Credited at random in cluster order: huge pages (see `memory::huge_vec`).
             crate::memory::reserve_huge(&mut self.light, n);
             crate::memory::reserve_huge(&mut self.aov, n);
-            self.light.resize_with(n, LightCells::default);
-            self.aov.resize_with(n, AovCells::default);
+            crate::memory::resize_parallel(&mut self.light, n, LightCells::default);
+            crate::memory::resize_parallel(&mut self.aov, n, AovCells::default);
         }
     }
 

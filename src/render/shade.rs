@@ -148,6 +148,38 @@ const _: () = {
     assert!(std::mem::size_of::<ShadowRay>() == 48);
 };
 
+/// A shadow ray in a [`PathRay`]'s 48 bytes, field for field (bits unchanged): `contribution`
+/// in `throughput`, `tfar` in `prev_pdf`, `layer` in `flags`. The renderer orders both streams
+/// into the same slots, one after the other.
+impl From<ShadowRay> for PathRay {
+    #[inline]
+    fn from(r: ShadowRay) -> PathRay {
+        PathRay {
+            org: r.org,
+            dir: r.dir,
+            throughput: r.contribution,
+            prev_pdf: r.tfar,
+            path: r.path,
+            flags: r.layer,
+        }
+    }
+}
+
+/// The shadow ray a [`PathRay`] slot holds (the inverse of `From<ShadowRay> for PathRay`).
+impl From<PathRay> for ShadowRay {
+    #[inline]
+    fn from(r: PathRay) -> ShadowRay {
+        ShadowRay {
+            org: r.org,
+            dir: r.dir,
+            contribution: r.throughput,
+            tfar: r.prev_pdf,
+            path: r.path,
+            layer: r.flags,
+        }
+    }
+}
+
 impl ShadowRay {
     /// The layer the contribution counts in.
     #[inline]
@@ -317,4 +349,36 @@ pub fn shade(
         }),
         shadow,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A shadow ray survives its stay in a path ray's slot bit for bit, odd floats included.
+    #[test]
+    fn shadow_rays_round_trip_through_path_ray_slots() {
+        let odd = f32::from_bits(0x7fc0_1234); // a NaN with a payload
+        let r = ShadowRay {
+            org: Vec3::new(1.0, -0.0, 3.5),
+            dir: Vec3::new(odd, f32::INFINITY, 1e-40),
+            contribution: Vec3::new(0.25, 0.5, f32::MIN_POSITIVE),
+            tfar: 0.999,
+            path: 123_456,
+            layer: 3,
+        };
+        let back = ShadowRay::from(PathRay::from(r));
+        let bits = |s: &ShadowRay| {
+            let v = [s.org, s.dir, s.contribution];
+            let mut b: Vec<u32> = v
+                .iter()
+                .flat_map(|x| x.to_array())
+                .map(f32::to_bits)
+                .collect();
+            b.extend([s.tfar.to_bits(), s.path, s.layer]);
+            b
+        };
+        assert_eq!(bits(&back), bits(&r));
+        assert_eq!(back.layer(), Layer::Caustics);
+    }
 }

@@ -128,13 +128,16 @@ struct PassBuffers {
     keys: Vec<u32>,
     /// Runs of `born` that hold rays.
     regions: Vec<Cluster>,
-    /// The continuation rays in slot order.
+    /// The continuation rays in slot order; once they are shaded, the shadow rays in slot
+    /// order (as `PathRay`s field for field, see `From<ShadowRay> for PathRay`). One order for
+    /// both streams: the continuation rays' slots are dead by the time the shadow rays are
+    /// ordered, and a second set of slots would be ~45 MB more fresh pages per render of 1M
+    /// paths (BENCHMARKS.md, "first touch").
     order: StreamOrder<PathRay>,
     /// Shadow rays with clusters of their own (random order, `shadow_clusters`).
     shadows: Vec<ShadowRay>,
     shadow_keys: Vec<u32>,
     shadow_regions: Vec<Cluster>,
-    shadow_order: StreamOrder<ShadowRay>,
 }
 
 impl PassBuffers {
@@ -149,10 +152,11 @@ impl PassBuffers {
         crate::memory::reserve_huge(&mut self.keys, kn);
         crate::memory::reserve_huge(&mut self.shadows, sn);
         crate::memory::reserve_huge(&mut self.shadow_keys, skn);
-        self.born.resize(n, PathRay::default());
-        self.keys.resize(kn, 0);
-        self.shadows.resize(sn, ShadowRay::default());
-        self.shadow_keys.resize(skn, 0);
+        // First writes in parallel (`memory::resize_parallel`): these are fresh pages.
+        crate::memory::resize_parallel(&mut self.born, n, PathRay::default);
+        crate::memory::resize_parallel(&mut self.keys, kn, || 0);
+        crate::memory::resize_parallel(&mut self.shadows, sn, ShadowRay::default);
+        crate::memory::resize_parallel(&mut self.shadow_keys, skn, || 0);
         self.regions.clear();
         self.shadow_regions.clear();
     }
@@ -383,7 +387,7 @@ impl PassCtx<'_> {
             buf.shadow_regions
                 .extend(units.iter().zip(&outs).map(|(c, o)| region(c, o.shadows)));
             let t0 = Instant::now();
-            buf.shadow_order.order(
+            buf.order.order(
                 s.order,
                 &s.cluster,
                 salt ^ 0x5bd1e995,
@@ -394,15 +398,15 @@ impl PassCtx<'_> {
             );
             ds.order_s += secs(t0, Instant::now());
             let t_stage = Instant::now();
-            let order = &buf.shadow_order;
+            let order = &buf.order;
             let times = order
                 .clusters()
                 .par_iter()
                 .map(|c| {
                     SCRATCH.with_borrow_mut(|sc| {
                         let t0 = Instant::now();
-                        let t = self
-                            .shadow_unit(order.cluster(c).iter().copied(), &mut sc.shadow_records);
+                        let rays = order.cluster(c).iter().map(|&r| ShadowRay::from(r));
+                        let t = self.shadow_unit(rays, &mut sc.shadow_records);
                         // Reading the shadow rays in slot order is this order's gather.
                         TaskTimes {
                             gather: t.gather + (secs(t0, Instant::now()) - t.trace - t.shade),

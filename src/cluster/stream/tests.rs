@@ -124,7 +124,7 @@ fn holes_in_the_born_buffer_are_skipped_in_every_order() {
     let keys: Vec<u32> = (0..30u32).map(|i| (30 - i) % 5).collect();
     let mut live: Vec<u32> = (0..4).chain(20..27).collect();
     for order in Order::ALL {
-        let mut o = StreamOrder::new();
+        let mut o = StreamOrder::<u32>::new();
         o.order(
             order,
             &ClusterParams::default(),
