@@ -17,6 +17,14 @@ use crate::ray::RayHit;
 use crate::scene::{Material, MaterialKind, Scene};
 use glam::{Vec2, Vec3};
 
+/// What [`SurfaceHit::batch`] reads from the mesh first: the hit triangle's material and
+/// vertices.
+#[derive(Clone, Copy, Debug)]
+pub struct Fetched {
+    material: u32,
+    vertices: [Vec3; 3],
+}
+
 /// The surface point a closest-hit query found, with its frame.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceHit {
@@ -48,6 +56,36 @@ impl SurfaceHit {
     /// does not have).
     #[inline]
     pub fn new(scene: &Scene, rh: &RayHit) -> Option<SurfaceHit> {
+        let f = Self::fetch(scene, rh)?;
+        Self::from_fetched(scene, rh, f)
+    }
+
+    /// The hits of `records` into `out` (emptied first), as [`SurfaceHit::new`] makes them one
+    /// by one, with `fetched` as scratch. Why in two loops: the triangle's material and vertices
+    /// are three to five cache misses per hit on a big mesh, and the first loop, short, keeps
+    /// many hits' misses in flight at once; in one long loop the out-of-order window holds the
+    /// misses of one or two.
+    pub fn batch(
+        scene: &Scene,
+        records: &[RayHit],
+        fetched: &mut Vec<Option<Fetched>>,
+        out: &mut Vec<Option<SurfaceHit>>,
+    ) {
+        fetched.clear();
+        fetched.extend(records.iter().map(|rh| Self::fetch(scene, rh)));
+        out.clear();
+        out.extend(
+            records
+                .iter()
+                .zip(fetched.iter())
+                .map(|(rh, f)| f.and_then(|f| Self::from_fetched(scene, rh, f))),
+        );
+    }
+
+    /// The hit triangle's material and vertices, or `None` for a miss (or a primitive or
+    /// material the scene does not have).
+    #[inline]
+    fn fetch(scene: &Scene, rh: &RayHit) -> Option<Fetched> {
         if !rh.is_hit() {
             return None;
         }
@@ -56,10 +94,20 @@ impl SurfaceHit {
         if material as usize >= scene.materials.len() {
             return None;
         }
+        Some(Fetched {
+            material,
+            vertices: scene.mesh.triangle(t),
+        })
+    }
+
+    #[inline]
+    fn from_fetched(scene: &Scene, rh: &RayHit, f: Fetched) -> Option<SurfaceHit> {
+        let t = rh.hit.prim_id as usize;
+        let material = f.material;
         let ray_dir = rh.ray.dir();
         let dir_len = ray_dir.length();
         let wo = -ray_dir / dir_len;
-        let [a, b, c] = scene.mesh.triangle(t);
+        let [a, b, c] = f.vertices;
         let (u, v) = (rh.hit.u, rh.hit.v);
         let p = a * (1.0 - u - v) + b * u + c * v;
         let n_wind = (b - a).cross(c - a).try_normalize().unwrap_or(Vec3::Z);

@@ -26,7 +26,7 @@ use super::accum::PathAccum;
 use super::camera::Camera;
 use super::light::Lights;
 use super::settings::{DepthStats, RenderSettings};
-use super::shade::{shade, PathRay, ShadeCtx, ShadowRay, SurfaceHit};
+use super::shade::{shade, Fetched, PathRay, ShadeCtx, ShadowRay, SurfaceHit};
 use super::tiles::TileOrder;
 use crate::backend::{Backend, StreamKind};
 use crate::cluster::{split_clusters, Cluster, KeyBuilder, Order, StreamOrder};
@@ -196,6 +196,7 @@ struct TaskOut {
 /// A cluster task's gather buffers, one set per worker thread, reused by every task.
 #[derive(Default)]
 struct Scratch {
+    fetched: Vec<Option<Fetched>>,
     hits: Vec<Option<SurfaceHit>>,
     states: Vec<PathRay>,
     records: Vec<RayHit>,
@@ -309,6 +310,7 @@ impl PassCtx<'_> {
                         let Scratch {
                             states,
                             records,
+                            fetched,
                             hits,
                             shadows: task_shadows,
                             shadow_records,
@@ -319,8 +321,7 @@ impl PassCtx<'_> {
                         let t2 = Instant::now();
                         let (mut nn, mut ns) = (0usize, 0usize);
                         task_shadows.clear();
-                        hits.clear();
-                        hits.extend(records.iter().map(|rh| SurfaceHit::new(self.cx.scene, rh)));
+                        SurfaceHit::batch(self.cx.scene, records, fetched, hits);
                         for (st, hit) in states.iter().zip(hits.iter()) {
                             let (cont, shadow) = shade(self.cx, st, hit.as_ref(), depth);
                             if let Some(r) = cont {
