@@ -63,6 +63,10 @@ pub struct StreamOrder<T> {
 /// Makes `v` `n` long; only elements beyond its old length are written (the caller overwrites
 /// every element anyway).
 fn resize_for_overwrite<T: Copy + Send + Sync>(v: &mut Vec<T>, n: usize, fill: T) {
+    if v.capacity() < n {
+        // Every slot is overwritten: start afresh rather than copy the old values over.
+        *v = Vec::new();
+    }
     crate::memory::resize_parallel(v, n, || fill);
 }
 
@@ -86,6 +90,26 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
             runs: Vec::new(),
             clusters: Vec::new(),
             stats: OrderStats::default(),
+        }
+    }
+
+    /// Gives the buffers room for streams of up to `n` records (the keys and the sort's pairs
+    /// too when `keyed`: every order but generation), written once on every worker, so that no
+    /// later call grows them. Why: growing a buffer means fresh pages, and their first touch
+    /// cost ~1.3 ms per MB on the machines measured; a renderer that orders a smaller stream
+    /// first (the shadow rays of depth 0) would pay for the slots twice, and in one thread
+    /// (BENCHMARKS.md, "first touch").
+    pub fn reserve(&mut self, n: usize, keyed: bool) {
+        fn room<X: Copy + Send + Sync>(v: &mut Vec<X>, n: usize, fill: X) {
+            if v.capacity() < n {
+                resize_for_overwrite(v, n, fill);
+                v.clear();
+            }
+        }
+        room(&mut self.ordered, n, T::default());
+        if keyed {
+            room(&mut self.keys, n, 0);
+            room(&mut self.pairs, n, 0);
         }
     }
 

@@ -84,8 +84,7 @@ impl Shared<'_> {
     ) -> Result<(), Error> {
         let s = self.settings;
         let n = (last - first) as usize;
-        st.buf
-            .reset(n, s.order == Order::Clustered, s.own_shadow_clusters());
+        st.buf.reset(n, s.order, s.own_shadow_clusters());
         st.accum.reset(n);
         let cx = ShadeCtx {
             scene: self.scene,
@@ -144,7 +143,8 @@ impl PassBuffers {
     /// Sizes the buffers for passes of `n` samples: the continuation rays always, their keys
     /// for the clustered order, the shadow buffer only when shadow rays get clusters of their
     /// own.
-    fn reset(&mut self, n: usize, keys: bool, own_shadows: bool) {
+    fn reset(&mut self, n: usize, order: Order, own_shadows: bool) {
+        let keys = order == Order::Clustered;
         let (kn, sn) = (if keys { n } else { 0 }, if own_shadows { n } else { 0 });
         let skn = if keys { sn } else { 0 };
         // Written by every depth, read in cluster order: huge pages (see `memory::huge_vec`).
@@ -157,6 +157,7 @@ impl PassBuffers {
         crate::memory::resize_parallel(&mut self.keys, kn, || 0);
         crate::memory::resize_parallel(&mut self.shadows, sn, ShadowRay::default);
         crate::memory::resize_parallel(&mut self.shadow_keys, skn, || 0);
+        self.order.reserve(n, order != Order::Generation);
         self.regions.clear();
         self.shadow_regions.clear();
     }
