@@ -259,3 +259,27 @@ fn reusing_an_order_gives_the_same_result_as_a_fresh_one() {
     assert_eq!(reused.records(), fresh.records());
     assert_eq!(reused.clusters(), fresh.clusters());
 }
+
+#[test]
+fn a_reserved_order_orders_as_a_fresh_one_without_moving_its_slots() {
+    let p = ClusterParams::default();
+    let bounds = Aabb {
+        min: Vec3::ZERO,
+        max: Vec3::ONE,
+    };
+    let mut reserved = StreamOrder::<u32>::new();
+    reserved.reserve(50_000, true);
+    assert!(reserved.is_empty(), "reserving orders nothing");
+    let mut slots = None;
+    for (order, n) in [(Order::Clustered, 20_000), (Order::Random, 50_000)] {
+        let items: Vec<u32> = (0..n).collect();
+        reserved.order_all(order, &p, &bounds, 1, &items, |&i| test_rays(i as usize));
+        let fresh = order_indices(order, &p, n as usize, 1);
+        assert_eq!(reserved.records(), fresh.records());
+        assert_eq!(reserved.keys(), fresh.keys());
+        assert_eq!(reserved.clusters(), fresh.clusters());
+        // The smaller stream first, then the larger: the slots stay where they were.
+        let at = reserved.records().as_ptr();
+        assert_eq!(*slots.get_or_insert(at), at);
+    }
+}
