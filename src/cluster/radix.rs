@@ -103,6 +103,56 @@ where
     }
 }
 
+/// Sorts `items` stably by the bits `[lo, lo + bits)`, on the calling thread, with `scratch`
+/// (any contents) as the second buffer: [`radix_sort_u64`] for the small runs sorted inside an
+/// already parallel loop (the buckets of a stream order, thousands of items each), where a
+/// nested parallel sort's per-call allocations and task plumbing cost more than the sort.
+pub fn radix_sort_u64_serial(items: &mut [u64], scratch: &mut Vec<u64>, lo: u32, bits: u32) {
+    let n = items.len();
+    let bits = bits.min(64);
+    if n <= 1 || bits == 0 || lo >= 64 {
+        return;
+    }
+    scratch.clear();
+    scratch.resize(n, 0);
+    let mut in_items = true;
+    let mut done = 0;
+    while done < bits && lo + done < 64 {
+        let shift = lo + done;
+        let width = (bits - done).min(DIGIT_BITS);
+        done += width;
+        let mask = (1u64 << width) - 1;
+        let digit = |x: u64| ((x >> shift) & mask) as usize;
+        let (src, dst): (&[u64], &mut [u64]) = if in_items {
+            (&*items, &mut scratch[..])
+        } else {
+            (&scratch[..], &mut *items)
+        };
+        let mut at = [0usize; BUCKETS];
+        for &x in src {
+            at[digit(x)] += 1;
+        }
+        if at[digit(src[0])] == n {
+            continue;
+        }
+        let mut sum = 0;
+        for a in at.iter_mut() {
+            let c = *a;
+            *a = sum;
+            sum += c;
+        }
+        for &x in src {
+            let d = digit(x);
+            dst[at[d]] = x;
+            at[d] += 1;
+        }
+        in_items = !in_items;
+    }
+    if !in_items {
+        items.copy_from_slice(scratch);
+    }
+}
+
 /// Items staged per digit before they are written out together: one or two cache lines, so
 /// the scatter writes whole lines instead of touching one line per item in every stream.
 const STAGE: usize = 8;
@@ -176,6 +226,27 @@ mod tests {
             expect.sort_by_key(|p| (p >> 32) & mask);
             radix_sort_u64(&mut v, &mut scratch, 32, bits);
             assert_eq!(v, expect, "{bits} bits");
+        }
+    }
+
+    #[test]
+    fn the_serial_sort_sorts_as_the_parallel_one() {
+        let mut x: u64 = 7;
+        let v: Vec<u64> = (0..20_000)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            })
+            .collect();
+        for (lo, bits) in [(32, 6), (32, 14), (0, 64), (40, 24), (60, 10), (3, 0)] {
+            let mut a = v.clone();
+            let mut b = v.clone();
+            radix_sort_u64(&mut a, &mut Vec::new(), lo, bits);
+            let mut scratch = vec![1, 2, 3];
+            radix_sort_u64_serial(&mut b, &mut scratch, lo, bits);
+            assert_eq!(a, b, "lo {lo} bits {bits}");
         }
     }
 

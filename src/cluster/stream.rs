@@ -20,7 +20,7 @@
 
 use super::key::ClusterParams;
 use super::order::{Cluster, Order, OrderStats};
-use super::radix::radix_sort_u64;
+use super::radix::{radix_sort_u64, radix_sort_u64_serial};
 use super::KeyBuilder;
 use crate::scene::Aabb;
 use glam::Vec3;
@@ -423,23 +423,14 @@ fn bucket_pass<U, T, K>(
     buckets
         .into_par_iter()
         .filter(|(p, _, _)| !p.is_empty())
-        .for_each_init(
-            || (Vec::new(), Vec::new()),
-            |(words, scratch): &mut (Vec<u64>, Vec<u64>), (p, recs, ks)| {
-                let sorted: &[u64] = if shift > 0 && p.len() > 1 {
-                    words.clear();
-                    words.extend_from_slice(p);
-                    radix_sort_u64(words, scratch, 32, shift);
-                    words
-                } else {
-                    p
-                };
-                for ((r, k), &w) in recs.iter_mut().zip(ks.iter_mut()).zip(sorted) {
-                    *r = T::from(born[w as u32 as usize]);
-                    *k = (w >> 32) as u32;
-                }
-            },
-        );
+        .for_each_init(Vec::new, |scratch: &mut Vec<u64>, (p, recs, ks)| {
+            // In place: the bucket's pairs are in cache from being written.
+            radix_sort_u64_serial(p, scratch, 32, shift);
+            for ((r, k), &w) in recs.iter_mut().zip(ks.iter_mut()).zip(p.iter()) {
+                *r = T::from(born[w as u32 as usize]);
+                *k = (w >> 32) as u32;
+            }
+        });
 }
 
 /// Runs covering a born buffer of `n` rays without holes, in pieces a parallel key pass can
