@@ -267,6 +267,77 @@ impl KeyBuilder {
     pub fn key(&self, org: Vec3, dir: Vec3) -> u32 {
         (self.origin_cell(org) << self.dir_bits) | self.dir_cell(dir)
     }
+
+    /// [`KeyBuilder::key`] of every ray of `rays` (its origin and direction by `ray`) into
+    /// `keys`, the same values, eight rays at a time in lane loops the compiler vectorises (a
+    /// renderer keys every ray it spawns; one at a time a key cost ~16 ns).
+    pub fn keys_into<R>(&self, rays: &[R], keys: &mut [u32], ray: impl Fn(&R) -> (Vec3, Vec3)) {
+        const L: usize = 8;
+        let mut rays = rays.chunks_exact(L);
+        let mut out = keys.chunks_exact_mut(L);
+        for (rs, ks) in (&mut rays).zip(&mut out) {
+            let mut o = [[0.0f32; L]; 3];
+            let mut d = [[0.0f32; L]; 3];
+            for (l, r) in rs.iter().enumerate() {
+                let (a, b) = ray(r);
+                for k in 0..3 {
+                    o[k][l] = a[k];
+                    d[k][l] = b[k];
+                }
+            }
+            let k8 = self.keys8(&o, &d);
+            ks.copy_from_slice(&k8);
+        }
+        for (r, k) in rays.remainder().iter().zip(out.into_remainder()) {
+            let (a, b) = ray(r);
+            *k = self.key(a, b);
+        }
+    }
+
+    /// Eight keys from lane arrays of origins and directions (see [`KeyBuilder::keys_into`]):
+    /// the scalar key's operations, in the same order, so the same bits.
+    #[inline]
+    fn keys8(&self, o: &[[f32; 8]; 3], d: &[[f32; 8]; 3]) -> [u32; 8] {
+        const L: usize = 8;
+        // `(x as u32).min(hi)` for any float x (NaN and negatives give 0): clamping first lets
+        // the conversion be a vector one.
+        let cell = |x: f32, hi: u32| x.max(0.0).min(hi as f32) as i32 as u32;
+        let mut org = [0u32; L];
+        for l in 0..L {
+            let q = |k: usize| {
+                let c = (o[k][l] - self.min[k]) * self.inv_cell[k];
+                part1by2(cell(c, self.grid - 1))
+            };
+            org[l] = q(0) | (q(1) << 1) | (q(2) << 2);
+        }
+        let n = self.n_dir;
+        let mut dir = [0u32; L];
+        for l in 0..L {
+            let (x, y, z) = (d[0][l], d[1][l], d[2][l]);
+            let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
+            let x_major = (ax >= ay) & (ax >= az);
+            let y_major = !x_major & (ay >= az);
+            let z_major = !x_major & !y_major;
+            let mask = |b: bool| 0u32.wrapping_sub(u32::from(b));
+            let (mx, my, mz) = (mask(x_major), mask(y_major), mask(z_major));
+            let pick = |x: f32, y: f32, z: f32| {
+                f32::from_bits((x.to_bits() & mx) | (y.to_bits() & my) | (z.to_bits() & mz))
+            };
+            let major = pick(x, y, z);
+            let (u, v) = (pick(y, z, x), pick(z, x, y));
+            let m = major.abs();
+            let face = 2 * ((my & 1) | (mz & 2)) + u32::from(major < 0.0);
+            let inv_m = 1.0 / m;
+            let q = |c: f32| {
+                let x = c * inv_m;
+                let t = x * (1.0 + 0.3477 * (1.0 - x.abs())) * 0.5 + 0.5;
+                cell(t * self.n_dir_f, n - 1)
+            };
+            let c = (face * n + q(u)) * n + q(v);
+            dir[l] = c & mask(m > 0.0 && m < f32::INFINITY);
+        }
+        std::array::from_fn(|l| (org[l] << self.dir_bits) | dir[l])
+    }
 }
 
 #[cfg(test)]
@@ -310,6 +381,68 @@ mod tests {
             assert!(kb.dir_cell(d) < 6 * 81);
         }
         assert_eq!(kb.dir_cell(Vec3::NAN), 0);
+    }
+
+    /// The batched keys are the one-by-one keys, bit for bit, odd directions and origins
+    /// outside the grid included.
+    #[test]
+    fn batched_keys_are_the_scalar_keys() {
+        let special = [
+            0.0f32,
+            -0.0,
+            1.0,
+            -1.0,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1e-30,
+            0.5,
+            -7.0,
+            1e30,
+        ];
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut rays = Vec::new();
+        for &a in &special {
+            for &b in &special {
+                for &c in &special {
+                    rays.push((Vec3::new(a, b, c), Vec3::new(c, a, b)));
+                }
+            }
+        }
+        for _ in 0..50_000 {
+            let mut f = || (next() >> 40) as f32 / (1u64 << 24) as f32 * 14.0 - 2.0;
+            let o = Vec3::new(f(), f(), f());
+            let d = Vec3::new(f(), f(), f());
+            rays.push((o, d));
+            rays.push((o, Vec3::new(d.x, d.x, -d.x)));
+        }
+        let bounds = Aabb {
+            min: Vec3::ZERO,
+            max: Vec3::splat(10.0),
+        };
+        for (angle, cells) in [(45.0, 8), (10.0, 16), (3.0, 64), (90.0, 1), (1.0, 0)] {
+            let p = ClusterParams {
+                angle_deg: angle,
+                cells,
+                ..Default::default()
+            };
+            let kb = KeyBuilder::new(&p, &bounds, 1 << 20);
+            let mut got = vec![0; rays.len()];
+            kb.keys_into(&rays, &mut got, |&(o, d)| (o, d));
+            for (i, &(o, d)) in rays.iter().enumerate() {
+                assert_eq!(
+                    got[i],
+                    kb.key(o, d),
+                    "angle {angle} cells {cells}: {o:?} {d:?}"
+                );
+            }
+        }
     }
 
     #[test]

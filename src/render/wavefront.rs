@@ -327,21 +327,24 @@ impl PassCtx<'_> {
                             let (cont, shadow) = shade(self.cx, st, hit.as_ref(), depth);
                             if let Some(r) = cont {
                                 next[nn] = r;
-                                if clustered {
-                                    next_keys[nn] = kb.key(r.org, r.dir);
-                                }
                                 nn += 1;
                             }
                             if let Some(r) = shadow {
                                 if own_shadows {
                                     shadows[ns] = r;
-                                    if clustered {
-                                        shadow_keys[ns] = kb.key(r.org, r.dir);
-                                    }
                                 } else {
                                     task_shadows.push(r);
                                 }
                                 ns += 1;
+                            }
+                        }
+                        if clustered {
+                            // Keys of the spawned rays, batched (`KeyBuilder::keys_into`).
+                            let ray = |r: &PathRay| (r.org, r.dir);
+                            kb.keys_into(&next[..nn], &mut next_keys[..nn], ray);
+                            if own_shadows {
+                                let ray = |r: &ShadowRay| (r.org, r.dir);
+                                kb.keys_into(&shadows[..ns], &mut shadow_keys[..ns], ray);
                             }
                         }
                         let t3 = Instant::now();
