@@ -206,14 +206,12 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
     {
         let kb = KeyBuilder::new(params, bounds, items.len());
         let keys: Vec<u32> = if order == Order::Clustered {
-            items
-                .par_iter()
-                .with_min_len(4096)
-                .map(|t| {
-                    let (o, d) = ray(t);
-                    kb.key(o, d)
-                })
-                .collect()
+            const CHUNK: usize = 4096;
+            let mut keys = vec![0u32; items.len()];
+            keys.par_chunks_mut(CHUNK)
+                .zip(items.par_chunks(CHUNK))
+                .for_each(|(k, it)| kb.keys_into(it, k, &ray));
+            keys
         } else {
             Vec::new()
         };
