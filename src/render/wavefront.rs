@@ -38,13 +38,13 @@ use std::time::Instant;
 
 /// Upper bound of the bytes one path in flight costs: its accumulators, its continuation ray in
 /// the current and the next stream with their keys, and the order's sort words (196 bytes). A
-/// shadow ray with clusters of its own (random order, `shadow_clusters`) adds its record, key
-/// and sort words (68 bytes).
+/// shadow ray with clusters of its own (random order, `shadow_clusters`) adds its record and
+/// key (52 bytes; it is ordered into the continuation rays' slots, with their sort words).
 pub const PATH_BYTES: u64 =
     (PathAccum::BYTES + 2 * (std::mem::size_of::<PathRay>() + 4) + 2 * 8) as u64;
 
 /// What a shadow ray with clusters of its own adds to [`PATH_BYTES`].
-pub const OWN_SHADOW_BYTES: u64 = (std::mem::size_of::<ShadowRay>() + 4 + 2 * 8) as u64;
+pub const OWN_SHADOW_BYTES: u64 = (std::mem::size_of::<ShadowRay>() + 4) as u64;
 
 /// What every pass of a render reads.
 pub(super) struct Shared<'a> {
