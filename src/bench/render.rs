@@ -138,7 +138,10 @@ fn same_image(a: &Film, b: &Film) -> bool {
 }
 
 /// Renders `scene` once per order per repetition, interleaved, with `settings` (whose order is
-/// replaced by each of `orders`). `progress` receives one line per repetition.
+/// replaced by each of `orders`). `progress` receives one line per repetition. The sequence of
+/// orders rotates by one each repetition, so that no order always runs right after the same
+/// other: on the 2-core EPYC VM the order that followed `random` measured 5-10% faster than the
+/// same order following `generation` (BENCHMARKS.md, sixth session).
 pub fn bench_renders(
     scene: &Scene,
     backend: &dyn Backend,
@@ -151,7 +154,9 @@ pub fn bench_renders(
     let mut first: Option<Film> = None;
     let mut identical = true;
     for rep in 0..reps.max(1) {
-        for (i, &order) in orders.iter().enumerate() {
+        for k in 0..orders.len() {
+            let i = (k + rep) % orders.len();
+            let order = orders[i];
             let s = RenderSettings {
                 order,
                 ..settings.clone()
