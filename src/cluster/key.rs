@@ -205,20 +205,26 @@ impl KeyBuilder {
     /// directions land in cell 0.
     #[inline]
     pub fn dir_cell(&self, d: Vec3) -> u32 {
+        self.dir_cell_xyz(d.x, d.y, d.z)
+    }
+
+    /// [`KeyBuilder::dir_cell`] of direction `(x, y, z)`, written for one lane of
+    /// [`KeyBuilder::keys_into`]'s loops as much as for one ray.
+    #[inline(always)]
+    fn dir_cell_xyz(&self, x: f32, y: f32, z: f32) -> u32 {
         // Bit-mask selects, not branches: random directions would mispredict an if-chain (or
         // the branches the compiler makes of one) on every ray, which cost 3-4x the arithmetic.
         // The major axis picks the face; the two others are the face coordinates.
-        let a = d.abs();
-        let x_major = (a.x >= a.y) & (a.x >= a.z);
-        let y_major = !x_major & (a.y >= a.z);
+        let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
+        let x_major = (ax >= ay) & (ax >= az);
+        let y_major = !x_major & (ay >= az);
         let z_major = !x_major & !y_major;
-        let mask = |b: bool| 0u32.wrapping_sub(u32::from(b));
-        let (mx, my, mz) = (mask(x_major), mask(y_major), mask(z_major));
+        let (mx, my, mz) = (lane_mask(x_major), lane_mask(y_major), lane_mask(z_major));
         let pick = |x: f32, y: f32, z: f32| {
             f32::from_bits((x.to_bits() & mx) | (y.to_bits() & my) | (z.to_bits() & mz))
         };
-        let major = pick(d.x, d.y, d.z);
-        let (u, v) = (pick(d.y, d.z, d.x), pick(d.z, d.x, d.y));
+        let major = pick(x, y, z);
+        let (u, v) = (pick(y, z, x), pick(z, x, y));
         let m = major.abs();
         let axis = (my & 1) | (mz & 2);
         let face = 2 * axis + u32::from(major < 0.0);
@@ -228,11 +234,11 @@ impl KeyBuilder {
         let q = |c: f32| {
             let x = c * inv_m;
             let t = x * (1.0 + 0.3477 * (1.0 - x.abs())) * 0.5 + 0.5;
-            ((t * self.n_dir_f) as u32).min(self.n_dir - 1)
+            clamp_cell(t * self.n_dir_f, self.n_dir - 1)
         };
         let cell = (face * self.n_dir + q(u)) * self.n_dir + q(v);
         // Zero, infinite or NaN major components land in cell 0.
-        cell & mask(m > 0.0 && m < f32::INFINITY)
+        cell & lane_mask(m > 0.0 && m < f32::INFINITY)
     }
 
     /// Morton index of the origin cell holding `p` (clamped into the grid; NaN → cell 0).
@@ -295,49 +301,38 @@ impl KeyBuilder {
     }
 
     /// Eight keys from lane arrays of origins and directions (see [`KeyBuilder::keys_into`]):
-    /// the scalar key's operations, in the same order, so the same bits.
+    /// the scalar key's operations, lane by lane, so the same bits (the Morton code by bit
+    /// spreading rather than [`morton3`]'s table, whose loads do not vectorise).
     #[inline]
     fn keys8(&self, o: &[[f32; 8]; 3], d: &[[f32; 8]; 3]) -> [u32; 8] {
-        const L: usize = 8;
-        // `(x as u32).min(hi)` for any float x (NaN and negatives give 0): clamping first lets
-        // the conversion be a vector one.
-        let cell = |x: f32, hi: u32| x.max(0.0).min(hi as f32) as i32 as u32;
-        let mut org = [0u32; L];
-        for l in 0..L {
+        // Two lane loops, not one: fused, the compiler no longer vectorised it (measured).
+        let mut org = [0u32; 8];
+        for (l, g) in org.iter_mut().enumerate() {
             let q = |k: usize| {
                 let c = (o[k][l] - self.min[k]) * self.inv_cell[k];
-                part1by2(cell(c, self.grid - 1))
+                part1by2(clamp_cell(c, self.grid - 1))
             };
-            org[l] = q(0) | (q(1) << 1) | (q(2) << 2);
+            *g = q(0) | (q(1) << 1) | (q(2) << 2);
         }
-        let n = self.n_dir;
-        let mut dir = [0u32; L];
-        for l in 0..L {
-            let (x, y, z) = (d[0][l], d[1][l], d[2][l]);
-            let (ax, ay, az) = (x.abs(), y.abs(), z.abs());
-            let x_major = (ax >= ay) & (ax >= az);
-            let y_major = !x_major & (ay >= az);
-            let z_major = !x_major & !y_major;
-            let mask = |b: bool| 0u32.wrapping_sub(u32::from(b));
-            let (mx, my, mz) = (mask(x_major), mask(y_major), mask(z_major));
-            let pick = |x: f32, y: f32, z: f32| {
-                f32::from_bits((x.to_bits() & mx) | (y.to_bits() & my) | (z.to_bits() & mz))
-            };
-            let major = pick(x, y, z);
-            let (u, v) = (pick(y, z, x), pick(z, x, y));
-            let m = major.abs();
-            let face = 2 * ((my & 1) | (mz & 2)) + u32::from(major < 0.0);
-            let inv_m = 1.0 / m;
-            let q = |c: f32| {
-                let x = c * inv_m;
-                let t = x * (1.0 + 0.3477 * (1.0 - x.abs())) * 0.5 + 0.5;
-                cell(t * self.n_dir_f, n - 1)
-            };
-            let c = (face * n + q(u)) * n + q(v);
-            dir[l] = c & mask(m > 0.0 && m < f32::INFINITY);
+        let mut dir = [0u32; 8];
+        for (l, c) in dir.iter_mut().enumerate() {
+            *c = self.dir_cell_xyz(d[0][l], d[1][l], d[2][l]);
         }
         std::array::from_fn(|l| (org[l] << self.dir_bits) | dir[l])
     }
+}
+
+/// All ones where `b`, else zero: a select without a branch.
+#[inline(always)]
+fn lane_mask(b: bool) -> u32 {
+    0u32.wrapping_sub(u32::from(b))
+}
+
+/// Cell `x` truncated and clamped to `0..=hi`, NaN to 0: what `(x as u32).min(hi)` gives for
+/// every float, with the clamp first so that the conversion can be a vector one.
+#[inline(always)]
+fn clamp_cell(x: f32, hi: u32) -> u32 {
+    x.max(0.0).min(hi as f32) as i32 as u32
 }
 
 #[cfg(test)]

@@ -70,9 +70,7 @@ impl PathAccum {
     pub fn reset(&mut self, n: usize) {
         // `take` zeroes what a pass used; only growth allocates.
         if self.light.len() < n {
-            // Credited at random in cluster order: huge pages (see `memory::huge_vec`).
-            crate::memory::reserve_huge(&mut self.light, n);
-            crate::memory::reserve_huge(&mut self.aov, n);
+            // Credited at random in cluster order: huge pages (`resize_parallel` asks for them).
             crate::memory::resize_parallel(&mut self.light, n, LightCells::default);
             crate::memory::resize_parallel(&mut self.aov, n, AovCells::default);
         }

@@ -23,11 +23,16 @@ fn test_rays(i: usize) -> (Vec3, Vec3) {
 
 /// Orders the indices `0..n` as rays `test_rays(i)`: the records come back as the slot
 /// order's permutation.
-fn order_indices(order: Order, params: &ClusterParams, n: usize, salt: u64) -> StreamOrder<u32> {
-    let bounds = Aabb {
+/// The unit cube the test rays start in.
+fn unit_box() -> Aabb {
+    Aabb {
         min: Vec3::ZERO,
         max: Vec3::ONE,
-    };
+    }
+}
+
+fn order_indices(order: Order, params: &ClusterParams, n: usize, salt: u64) -> StreamOrder<u32> {
+    let bounds = unit_box();
     let items: Vec<u32> = (0..n as u32).collect();
     let mut o = StreamOrder::new();
     o.order_all(order, params, &bounds, salt, &items, |&i| {
@@ -263,10 +268,7 @@ fn reusing_an_order_gives_the_same_result_as_a_fresh_one() {
 #[test]
 fn a_reserved_order_orders_as_a_fresh_one_without_moving_its_slots() {
     let p = ClusterParams::default();
-    let bounds = Aabb {
-        min: Vec3::ZERO,
-        max: Vec3::ONE,
-    };
+    let bounds = unit_box();
     let mut reserved = StreamOrder::<u32>::new();
     reserved.reserve(50_000, true);
     assert!(reserved.is_empty(), "reserving orders nothing");
