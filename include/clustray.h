@@ -268,6 +268,11 @@ const char *clustray_error_name(clustray_error code);
 // clustray's version, e.g. `"0.1.0"`. A static string; never NULL.
 const char *clustray_version(void);
 
+// The version of the Embree this library is linked with, e.g. `"3.13.5"` (Debian 12) or
+// `"4.3.3"` (Debian 13): Embree 4 has no ray-stream API, so the Embree backend submits
+// clusters differently there (the images are the same). A static string; never NULL.
+const char *clustray_embree_version(void);
+
 // Creates a device.
 //
 // `backend` is `CLUSTRAY_BACKEND_EMBREE` or `CLUSTRAY_BACKEND_BVH`; `threads` is the number of

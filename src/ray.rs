@@ -1,9 +1,12 @@
 //! Ray and hit records shared by every backend.
 //!
-//! The layouts are exactly Embree's `RTCRay` (48 bytes), `RTCHit` (32 bytes) and `RTCRayHit`
-//! (80 bytes, 16-byte aligned), so a slice of [`RayHit`] is handed to `rtcIntersect1M` without a
-//! copy, and the pure-Rust BVH reads and writes the very same records. The compile-time checks at
-//! the bottom of this file fail the build if the layouts ever drift apart.
+//! The layouts are exactly Embree 3's `RTCRay` (48 bytes), `RTCHit` (32 bytes) and `RTCRayHit`
+//! (80 bytes, 16-byte aligned), so on Embree 3 a slice of [`RayHit`] is handed to `rtcIntersect1M`
+//! without a copy, and the pure-Rust BVH reads and writes the very same records. Embree 4's
+//! `RTCRay` is the same; its `RTCHit` adds an instance primitive id (48 bytes with padding), so
+//! there the safe layer copies hits through Embree's own record (`embree/query.rs`) and the 80
+//! bytes per record, the C ABI's and the ray files' layouts stay the same on both. The
+//! compile-time checks at the bottom of this file fail the build if the layouts ever drift apart.
 
 use glam::Vec3;
 
@@ -163,13 +166,24 @@ const _: () = {
     use clustray_sys::embree as rtc;
     use std::mem::{align_of, offset_of, size_of};
     assert!(size_of::<Ray>() == size_of::<rtc::RTCRay>());
-    assert!(size_of::<Hit>() == size_of::<rtc::RTCHit>());
-    assert!(size_of::<RayHit>() == size_of::<rtc::RTCRayHit>());
+    assert!(align_of::<Ray>() == align_of::<rtc::RTCRay>());
     assert!(size_of::<RayHit>() == 80);
-    assert!(align_of::<RayHit>() == align_of::<rtc::RTCRayHit>());
+    assert!(offset_of!(Ray, tnear) == offset_of!(rtc::RTCRay, tnear));
+    assert!(offset_of!(Ray, time) == offset_of!(rtc::RTCRay, time));
     assert!(offset_of!(Ray, tfar) == offset_of!(rtc::RTCRay, tfar));
     assert!(offset_of!(Ray, mask) == offset_of!(rtc::RTCRay, mask));
     assert!(offset_of!(Ray, id) == offset_of!(rtc::RTCRay, id));
+    assert!(offset_of!(Ray, flags) == offset_of!(rtc::RTCRay, flags));
+};
+
+// Embree 3 takes `RayHit` slices as they are (streams, single rays).
+#[cfg(embree3)]
+const _: () = {
+    use clustray_sys::embree as rtc;
+    use std::mem::{align_of, offset_of, size_of};
+    assert!(size_of::<Hit>() == size_of::<rtc::RTCHit>());
+    assert!(size_of::<RayHit>() == size_of::<rtc::RTCRayHit>());
+    assert!(align_of::<RayHit>() == align_of::<rtc::RTCRayHit>());
     assert!(offset_of!(Hit, prim_id) == offset_of!(rtc::RTCHit, primID));
     assert!(offset_of!(Hit, geom_id) == offset_of!(rtc::RTCHit, geomID));
     assert!(offset_of!(Hit, inst_id) == offset_of!(rtc::RTCHit, instID));

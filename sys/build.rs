@@ -1,35 +1,65 @@
-//! Generates raw bindings to the system Embree 3 (`embree3/rtcore.h`) and OpenEXR 3.1 C API
-//! (`openexr.h`, library `OpenEXRCore`) with bindgen.
+//! Generates raw bindings to the system Embree (`embree4/rtcore.h` or `embree3/rtcore.h`) and
+//! OpenEXR 3.1 C API (`openexr.h`, library `OpenEXRCore`) with bindgen.
 //!
-//! Debian ships no pkg-config file for Embree 3, so the headers are looked for in the standard
+//! Which Embree: Embree 4 where `embree4/rtcore.h` is found (Debian 13, Ubuntu 24.04), else
+//! Embree 3 (Debian 12); `CLUSTRAY_EMBREE=3` or `=4` forces one (the build fails, naming the
+//! header, if that one is not there). The choice reaches Rust as `cfg(embree4)` / `cfg(embree3)`
+//! here and, through the `links` metadata (`DEP_EMBREE_MAJOR`), in the `clustray` crate's own
+//! build script; `clustray --version` reports it.
+//!
+//! Debian ships no pkg-config file for Embree, so the headers are looked for in the standard
 //! include directory unless `EMBREE_INCLUDE_DIR` / `EMBREE_LIB_DIR` (and `OPENEXR_INCLUDE_DIR` /
 //! `OPENEXR_LIB_DIR`) point elsewhere.
 
 use std::env;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 const INCLUDE_CANDIDATES: &[&str] = &["/usr/include", "/usr/local/include"];
 
-fn find_header(env_var: &str, relative: &str, package: &str) -> PathBuf {
+/// The directory holding `relative`: `env_var`'s if set, else the first standard one.
+fn try_header(env_var: &str, relative: &str) -> Option<PathBuf> {
     println!("cargo:rerun-if-env-changed={env_var}");
     if let Ok(dir) = env::var(env_var) {
         let dir = PathBuf::from(dir);
-        if dir.join(relative).is_file() {
-            return dir;
-        }
-        fail(&format!(
-            "{env_var}={} does not contain {relative}; install the Debian package {package} or fix {env_var}",
-            dir.display()
-        ));
+        return dir.join(relative).is_file().then_some(dir);
     }
-    for dir in INCLUDE_CANDIDATES {
-        if Path::new(dir).join(relative).is_file() {
-            return PathBuf::from(dir);
-        }
+    INCLUDE_CANDIDATES
+        .iter()
+        .map(PathBuf::from)
+        .find(|dir| dir.join(relative).is_file())
+}
+
+fn find_header(env_var: &str, relative: &str, package: &str) -> PathBuf {
+    try_header(env_var, relative).unwrap_or_else(|| match env::var(env_var) {
+        Ok(dir) => fail(&format!(
+            "{env_var}={dir} does not contain {relative}; install the Debian package {package} or fix {env_var}"
+        )),
+        Err(_) => fail(&format!(
+            "{relative} not found: install the Debian package {package} (apt-get install {package}) or set {env_var}"
+        )),
+    })
+}
+
+/// The Embree generation to bind (3 or 4) and its include directory.
+fn choose_embree() -> (u32, PathBuf) {
+    const FORCE: &str = "CLUSTRAY_EMBREE";
+    println!("cargo:rerun-if-env-changed={FORCE}");
+    let header = |major: u32| format!("embree{major}/rtcore.h");
+    match env::var(FORCE).as_deref() {
+        Ok("3") => (3, find_header("EMBREE_INCLUDE_DIR", &header(3), "libembree-dev")),
+        Ok("4") => (4, find_header("EMBREE_INCLUDE_DIR", &header(4), "libembree-dev")),
+        Ok(other) => fail(&format!("{FORCE}={other}: must be 3 or 4 (or unset: Embree 4 if found, else 3)")),
+        Err(_) => match try_header("EMBREE_INCLUDE_DIR", &header(4)) {
+            Some(dir) => (4, dir),
+            None => match try_header("EMBREE_INCLUDE_DIR", &header(3)) {
+                Some(dir) => (3, dir),
+                None => fail(&format!(
+                    "neither embree4/rtcore.h nor embree3/rtcore.h found{}: install the Debian package libembree-dev (apt-get install libembree-dev) or set EMBREE_INCLUDE_DIR",
+                    env::var("EMBREE_INCLUDE_DIR").map(|d| format!(" in EMBREE_INCLUDE_DIR={d}")).unwrap_or_default()
+                )),
+            },
+        },
     }
-    fail(&format!(
-        "{relative} not found: install the Debian package {package} (apt-get install {package}) or set {env_var}"
-    ));
 }
 
 fn fail(message: &str) -> ! {
@@ -73,16 +103,22 @@ fn check_library(lib_env: &str, file: &str, package: &str) {
 fn main() {
     let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
 
-    let embree_inc = find_header("EMBREE_INCLUDE_DIR", "embree3/rtcore.h", "libembree-dev");
-    check_library("EMBREE_LIB_DIR", "libembree3.so", "libembree-dev");
-    link("EMBREE_LIB_DIR", "embree3");
+    let (major, embree_inc) = choose_embree();
+    let lib = format!("embree{major}");
+    check_library("EMBREE_LIB_DIR", &format!("lib{lib}.so"), "libembree-dev");
+    link("EMBREE_LIB_DIR", &lib);
+    println!("cargo::rustc-check-cfg=cfg(embree3)");
+    println!("cargo::rustc-check-cfg=cfg(embree4)");
+    println!("cargo:rustc-cfg=embree{major}");
+    // `DEP_EMBREE_MAJOR` for the build scripts of crates that depend on this one.
+    println!("cargo:major={major}");
 
     let exr_inc_root = find_header("OPENEXR_INCLUDE_DIR", "OpenEXR/openexr.h", "libopenexr-dev");
     check_library("OPENEXR_LIB_DIR", "libOpenEXRCore.so", "libopenexr-dev");
     link("OPENEXR_LIB_DIR", "OpenEXRCore");
 
     let embree = bindgen::Builder::default()
-        .header(embree_inc.join("embree3/rtcore.h").to_string_lossy())
+        .header(embree_inc.join(format!("{lib}/rtcore.h")).to_string_lossy())
         .clang_arg(format!("-I{}", embree_inc.display()))
         .allowlist_function("rtc.*")
         .allowlist_type("RTC.*")
@@ -91,7 +127,7 @@ fn main() {
         .derive_default(true)
         .layout_tests(true)
         .generate()
-        .unwrap_or_else(|e| fail(&format!("bindgen failed on embree3/rtcore.h: {e}")));
+        .unwrap_or_else(|e| fail(&format!("bindgen failed on {lib}/rtcore.h: {e}")));
     embree
         .write_to_file(out.join("embree.rs"))
         .unwrap_or_else(|e| fail(&format!("cannot write embree bindings: {e}")));

@@ -205,6 +205,12 @@ fn version_and_error_names() {
     // SAFETY: static strings.
     let v = unsafe { CStr::from_ptr(clustray_version()) };
     assert_eq!(v.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
+    // The header's Embree version is the one the loaded library reports of itself.
+    // SAFETY: a static string.
+    let embree = unsafe { CStr::from_ptr(clustray_embree_version()) };
+    let loaded = clustray::embree::Device::new().unwrap().version();
+    assert_eq!(embree.to_str().unwrap(), loaded);
+    assert!(loaded.starts_with(&format!("{}.", clustray::embree::EMBREE_MAJOR)));
     // SAFETY: static strings.
     let name = |c| {
         unsafe { CStr::from_ptr(clustray_error_name(c)) }

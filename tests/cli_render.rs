@@ -260,3 +260,51 @@ fn summary_gives_load_and_build_time_and_the_build_quality() {
         );
     }
 }
+
+#[test]
+fn embree_modes_the_linked_embree_lacks_exit_2_naming_the_mode_and_the_version() {
+    use clustray::backend::embree::EmbreeMode;
+    // The version the loaded library reports of itself, not the one clustray was built with.
+    let version = clustray::embree::Device::new().unwrap().version();
+    let v = clustray(&["--version"]);
+    let line = String::from_utf8_lossy(&v.stdout).into_owned();
+    assert!(line.contains(&format!("Embree {version}")), "{line}");
+    let dir = tmpdir("cli_embree_modes");
+    let out_png = dir.join("x.png").display().to_string();
+    let s = scene();
+    let mut lacking = 0;
+    for mode in EmbreeMode::ALL {
+        let out = clustray(&[
+            "render",
+            &s,
+            "--out",
+            &out_png,
+            "--width",
+            "8",
+            "--height",
+            "8",
+            "--spp",
+            "1",
+            "--embree-mode",
+            mode.as_str(),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        if mode.available() {
+            assert_eq!(out.status.code(), Some(0), "{mode:?}: {err}");
+            continue;
+        }
+        lacking += 1;
+        assert_eq!(out.status.code(), Some(2), "{mode:?}: {err}");
+        assert!(err.contains(mode.as_str()), "{err}");
+        assert!(err.contains(&format!("Embree {version}")), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    // Embree 4 has no ray streams; Embree 3 has every mode.
+    let expected = if clustray::embree::EMBREE_MAJOR == 4 {
+        2
+    } else {
+        0
+    };
+    assert_eq!(lacking, expected);
+}

@@ -1,6 +1,9 @@
 //! The safe Embree layer on hand-built geometry with known answers.
 
-use clustray::embree::{BuildQuality, Device, SceneBuilder, SceneFlags, StreamFlag};
+use clustray::embree::{
+    BuildQuality, Device, PacketWidth, SceneBuilder, SceneFlags, StreamFlag, Submission,
+    EMBREE_MAJOR, HAS_STREAMS,
+};
 use clustray::ray::{Ray, RayHit, INVALID_ID};
 use glam::Vec3;
 
@@ -132,32 +135,39 @@ fn streams_equal_single_rays_ray_for_ray() {
     let mut single = rays.clone();
     single.iter_mut().for_each(|r| s.intersect1(r));
     assert!(single.iter().filter(|r| r.is_hit()).count() > 1000);
+    // Every submission the linked Embree has: packets of 4, 8 and 16 (5000 rays fill every
+    // packet; 4997 leave the last one short) with both hints, and Embree 3's streams.
+    let mut hows = Vec::new();
     for flag in [StreamFlag::Coherent, StreamFlag::Incoherent] {
-        let mut stream = rays.clone();
-        s.intersect_stream(&mut stream, flag);
-        for (a, b) in single.iter().zip(&stream) {
-            assert_eq!(a.hit.prim_id, b.hit.prim_id, "ray {}", a.ray.id);
-            assert_eq!(a.ray.tfar, b.ray.tfar, "ray {}", a.ray.id);
+        for w in [PacketWidth::Four, PacketWidth::Eight, PacketWidth::Sixteen] {
+            hows.push(Submission::packet(w, flag));
         }
-        let mut occl: Vec<Ray> = rays.iter().map(|r| r.ray).collect();
-        s.occluded_stream(&mut occl, flag);
-        for (a, b) in single.iter().zip(&occl) {
-            assert_eq!(a.is_hit(), b.is_occluded(), "ray {}", a.ray.id);
+        let stream = Submission::stream(flag);
+        assert_eq!(stream.is_ok(), HAS_STREAMS, "{stream:?}");
+        match stream {
+            Ok(how) => hows.push(how),
+            Err(e) => {
+                let version = format!("Embree {EMBREE_MAJOR}");
+                assert!(e.message.contains(&version), "{e}");
+            }
         }
     }
-    // Packets of eight, 5000 = 625 full packets; and 4997 rays, whose last packet is short.
-    for n in [5000, 4997] {
-        let mut packets = rays[..n].to_vec();
-        s.intersect8(&mut packets, StreamFlag::Incoherent);
-        for (a, b) in single.iter().zip(&packets) {
-            assert_eq!(a.hit.prim_id, b.hit.prim_id, "ray {}", a.ray.id);
-            assert_eq!(a.ray.tfar, b.ray.tfar, "ray {}", a.ray.id);
-            assert_eq!((a.hit.u, a.hit.v), (b.hit.u, b.hit.v), "ray {}", a.ray.id);
-        }
-        let mut occl: Vec<Ray> = rays[..n].iter().map(|r| r.ray).collect();
-        s.occluded8(&mut occl, StreamFlag::Incoherent);
-        for (a, b) in single.iter().zip(&occl) {
-            assert_eq!(a.is_hit(), b.is_occluded(), "ray {}", a.ray.id);
+    assert_eq!(hows.len(), if HAS_STREAMS { 8 } else { 6 });
+    for how in hows {
+        for n in [5000, 4997] {
+            let mut traced = rays[..n].to_vec();
+            s.intersect(&mut traced, how);
+            for (a, b) in single.iter().zip(&traced) {
+                assert_eq!(a.hit.prim_id, b.hit.prim_id, "ray {} {how:?}", a.ray.id);
+                assert_eq!(a.ray.tfar, b.ray.tfar, "ray {} {how:?}", a.ray.id);
+                assert_eq!((a.hit.u, a.hit.v), (b.hit.u, b.hit.v), "ray {}", a.ray.id);
+                assert_eq!(a.hit.ng_x, b.hit.ng_x, "ray {} {how:?}", a.ray.id);
+            }
+            let mut occl: Vec<Ray> = rays[..n].iter().map(|r| r.ray).collect();
+            s.occluded(&mut occl, how);
+            for (a, b) in single.iter().zip(&occl) {
+                assert_eq!(a.is_hit(), b.is_occluded(), "ray {} {how:?}", a.ray.id);
+            }
         }
     }
     s.check().unwrap();

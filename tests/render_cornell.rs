@@ -124,12 +124,11 @@ fn embree_modes_agree() {
         .unwrap()
         .0
     };
-    for mode in [
-        EmbreeMode::CoherentStream,
-        EmbreeMode::IncoherentStream,
-        EmbreeMode::Packet8,
-        EmbreeMode::Auto,
-    ] {
+    // Every mode the linked Embree has (Embree 3: streams; both: packets of 4/8/16 with and
+    // without the coherent hint, and auto).
+    let modes = EmbreeMode::available_modes();
+    assert!(modes.len() >= 8, "{modes:?}");
+    for mode in modes.into_iter().filter(|m| *m != EmbreeMode::Single) {
         let be = common::embree(&scene, mode);
         let f = render(
             &scene,

@@ -242,12 +242,7 @@ fn cut_out_holes_let_closest_hit_and_shadow_rays_through_in_every_query_kind() {
     let dev = Device::new().unwrap();
     let alpha = AlphaMask::hit_filter(&scene);
     let mut engines: Vec<(String, Box<dyn Backend>)> = Vec::new();
-    for mode in [
-        EmbreeMode::Single,
-        EmbreeMode::CoherentStream,
-        EmbreeMode::IncoherentStream,
-        EmbreeMode::Packet8,
-    ] {
+    for mode in EmbreeMode::available_modes() {
         engines.push((
             format!("embree {mode:?}"),
             Box::new(

@@ -1,42 +1,67 @@
-//! The Embree backend: one Embree triangle geometry over the scene mesh.
+//! The Embree backend: one Embree triangle geometry over the scene mesh, and the submission
+//! modes (`--embree-mode`) a stream is handed to Embree in.
 
 use super::{Backend, StreamKind};
 use crate::embree::{
-    BuildQuality, Device, EmbreeError, Scene, SceneBuilder, SceneFlags, StreamFlag,
+    BuildQuality, Device, PacketWidth, Scene, SceneBuilder, SceneFlags, StreamFlag, Submission,
+    HAS_STREAMS,
 };
+use crate::error::SettingError;
 use crate::ray::{HitFilter, Ray, RayHit};
 use crate::scene::Mesh;
+use crate::Error;
 use std::sync::Arc;
 
 /// How the Embree backend submits a stream (`--embree-mode`).
+///
+/// Which modes exist depends on the Embree clustray is linked with: the stream modes need
+/// Embree 3's `rtcIntersect1M`, which Embree 4 removed ([`EmbreeMode::available`]); asking for
+/// one there is an error naming the mode and the version ([`EmbreeMode::check`]), never a
+/// quiet change of method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum EmbreeMode {
-    /// The measured-fastest choice per stream kind (README, "Embree modes"): coherent stream
-    /// for camera rays (1.7x `rtcIntersect1`), incoherent stream per cluster (1.2x), a plain
-    /// `rtcIntersect1` loop for unordered rays.
+    /// The measured-fastest choice per stream kind and Embree generation (README, "Embree
+    /// modes"; [`EmbreeMode::resolve`]).
     #[default]
     Auto,
-    /// `rtcIntersect1M` / `rtcOccluded1M` with the coherent flag.
+    /// `rtcIntersect1M` / `rtcOccluded1M` with the coherent flag (Embree 3 only).
     CoherentStream,
-    /// `rtcIntersect1M` / `rtcOccluded1M` with the incoherent flag.
+    /// `rtcIntersect1M` / `rtcOccluded1M` with the incoherent flag (Embree 3 only).
     IncoherentStream,
     /// A loop of `rtcIntersect1` / `rtcOccluded1`.
     Single,
+    /// SIMD packets of four consecutive rays (`rtcIntersect4` / `rtcOccluded4`).
+    Packet4,
     /// SIMD packets of eight consecutive rays (`rtcIntersect8` / `rtcOccluded8`).
     Packet8,
+    /// SIMD packets of sixteen consecutive rays (`rtcIntersect16` / `rtcOccluded16`).
+    Packet16,
+    /// Packets of four with the coherent hint (`RTC_RAY_QUERY_FLAG_COHERENT` on Embree 4).
+    CoherentPacket4,
+    /// Packets of eight with the coherent hint.
+    CoherentPacket8,
+    /// Packets of sixteen with the coherent hint.
+    CoherentPacket16,
 }
 
 impl EmbreeMode {
-    /// Parses a `--embree-mode` value.
+    /// Every mode, `auto` first, in the order reports and help text list them.
+    pub const ALL: [EmbreeMode; 10] = [
+        EmbreeMode::Auto,
+        EmbreeMode::CoherentStream,
+        EmbreeMode::IncoherentStream,
+        EmbreeMode::Single,
+        EmbreeMode::Packet4,
+        EmbreeMode::Packet8,
+        EmbreeMode::Packet16,
+        EmbreeMode::CoherentPacket4,
+        EmbreeMode::CoherentPacket8,
+        EmbreeMode::CoherentPacket16,
+    ];
+
+    /// Parses a `--embree-mode` value (any mode, available or not: see [`EmbreeMode::check`]).
     pub fn parse(s: &str) -> Option<EmbreeMode> {
-        Some(match s {
-            "auto" => EmbreeMode::Auto,
-            "coherent-stream" => EmbreeMode::CoherentStream,
-            "incoherent-stream" => EmbreeMode::IncoherentStream,
-            "single" => EmbreeMode::Single,
-            "packet8" => EmbreeMode::Packet8,
-            _ => return None,
-        })
+        EmbreeMode::ALL.into_iter().find(|m| m.as_str() == s)
     }
 
     /// The command-line spelling.
@@ -46,18 +71,138 @@ impl EmbreeMode {
             EmbreeMode::CoherentStream => "coherent-stream",
             EmbreeMode::IncoherentStream => "incoherent-stream",
             EmbreeMode::Single => "single",
+            EmbreeMode::Packet4 => "packet4",
             EmbreeMode::Packet8 => "packet8",
+            EmbreeMode::Packet16 => "packet16",
+            EmbreeMode::CoherentPacket4 => "coherent-packet4",
+            EmbreeMode::CoherentPacket8 => "coherent-packet8",
+            EmbreeMode::CoherentPacket16 => "coherent-packet16",
         }
     }
 
-    /// The concrete submission used for a stream of this kind.
-    fn resolve(self, kind: StreamKind) -> EmbreeMode {
-        match (self, kind) {
-            (EmbreeMode::Auto, StreamKind::Primary) => EmbreeMode::CoherentStream,
-            (EmbreeMode::Auto, StreamKind::Cluster) => EmbreeMode::IncoherentStream,
-            (EmbreeMode::Auto, StreamKind::Unordered) => EmbreeMode::Single,
-            (m, _) => m,
+    /// True if the linked Embree has this mode (the stream modes need Embree 3).
+    pub fn available(self) -> bool {
+        !self.is_stream() || HAS_STREAMS
+    }
+
+    /// The modes the linked Embree has, `auto` first.
+    pub fn available_modes() -> Vec<EmbreeMode> {
+        EmbreeMode::ALL
+            .into_iter()
+            .filter(|m| m.available())
+            .collect()
+    }
+
+    /// The available modes' spellings, for help text and error messages (`"auto, single, ..."`).
+    pub fn available_list() -> String {
+        let names: Vec<&str> = EmbreeMode::available_modes()
+            .into_iter()
+            .map(EmbreeMode::as_str)
+            .collect();
+        names.join(", ")
+    }
+
+    /// `Ok` if the linked Embree has this mode; else an error on the setting `embree_mode`
+    /// naming the mode and the Embree version (`--embree-mode` on the command line).
+    pub fn check(self) -> Result<(), SettingError> {
+        if self.available() {
+            return Ok(());
         }
+        Err(SettingError::new(
+            "embree_mode",
+            self.as_str(),
+            format!(
+                "needs Embree 3's ray-stream API (rtcIntersect1M), and this clustray is linked \
+                 with Embree {}, which has none; available modes: {}",
+                embree_version(),
+                EmbreeMode::available_list()
+            ),
+        ))
+    }
+
+    fn is_stream(self) -> bool {
+        matches!(
+            self,
+            EmbreeMode::CoherentStream | EmbreeMode::IncoherentStream
+        )
+    }
+
+    /// The concrete mode used for a stream of this kind: itself, or for `auto` the fastest
+    /// measured on this Embree generation (BENCHMARKS.md, "Embree modes"). Embree 3: coherent
+    /// stream for camera rays, incoherent stream per cluster, a `rtcIntersect1` loop for
+    /// unordered rays. Embree 4 (no streams): see [`AUTO_EMBREE4`].
+    pub fn resolve(self, kind: StreamKind) -> EmbreeMode {
+        if self != EmbreeMode::Auto {
+            return self;
+        }
+        let [primary, cluster, unordered] = if HAS_STREAMS {
+            [
+                EmbreeMode::CoherentStream,
+                EmbreeMode::IncoherentStream,
+                EmbreeMode::Single,
+            ]
+        } else {
+            AUTO_EMBREE4
+        };
+        match kind {
+            StreamKind::Primary => primary,
+            StreamKind::Cluster => cluster,
+            StreamKind::Unordered => unordered,
+        }
+    }
+
+    /// The safe layer's submission for a concrete (resolved) mode; `auto` as `single`.
+    pub(crate) fn submission(self) -> Result<Submission, SettingError> {
+        self.check()?;
+        let packet = |w, f| Ok(Submission::packet(w, f));
+        match self {
+            EmbreeMode::Auto | EmbreeMode::Single => Ok(Submission::single()),
+            EmbreeMode::CoherentStream => Submission::stream(StreamFlag::Coherent),
+            EmbreeMode::IncoherentStream => Submission::stream(StreamFlag::Incoherent),
+            EmbreeMode::Packet4 => packet(PacketWidth::Four, StreamFlag::Incoherent),
+            EmbreeMode::Packet8 => packet(PacketWidth::Eight, StreamFlag::Incoherent),
+            EmbreeMode::Packet16 => packet(PacketWidth::Sixteen, StreamFlag::Incoherent),
+            EmbreeMode::CoherentPacket4 => packet(PacketWidth::Four, StreamFlag::Coherent),
+            EmbreeMode::CoherentPacket8 => packet(PacketWidth::Eight, StreamFlag::Coherent),
+            EmbreeMode::CoherentPacket16 => packet(PacketWidth::Sixteen, StreamFlag::Coherent),
+        }
+        .map_err(|e| SettingError::new("embree_mode", self.as_str(), e.message))
+    }
+}
+
+/// What `auto` uses on Embree 4 for camera rays, clusters and unordered rays, in that order:
+/// the fastest of the modes Embree 4 has, measured per ray kind (BENCHMARKS.md, "Embree 4").
+pub const AUTO_EMBREE4: [EmbreeMode; 3] = [
+    EmbreeMode::CoherentPacket8,
+    EmbreeMode::Packet8,
+    EmbreeMode::Single,
+];
+
+/// The Embree version clustray is linked with, as `"4.3.3"` (the headers' version string).
+pub fn embree_version() -> &'static str {
+    crate::embree::EMBREE_VERSION
+}
+
+/// The submissions of one mode per stream kind, resolved once when the backend is made.
+#[derive(Clone, Copy, Debug)]
+struct Submissions([Submission; 3]);
+
+impl Submissions {
+    fn new(mode: EmbreeMode) -> Result<Submissions, SettingError> {
+        let of = |k| mode.resolve(k).submission();
+        Ok(Submissions([
+            of(StreamKind::Primary)?,
+            of(StreamKind::Cluster)?,
+            of(StreamKind::Unordered)?,
+        ]))
+    }
+
+    fn get(&self, kind: StreamKind) -> Submission {
+        self.0[match kind {
+            StreamKind::Primary => 0,
+            StreamKind::Cluster => 1,
+            StreamKind::Unordered => 2,
+        }]
     }
 }
 
@@ -65,11 +210,15 @@ impl EmbreeMode {
 pub struct EmbreeBackend {
     scene: Scene,
     mode: EmbreeMode,
+    submit: Submissions,
 }
 
 impl EmbreeBackend {
     /// Builds an Embree scene (high quality) over `mesh` on `device`.
-    pub fn new(device: &Device, mesh: &Mesh, mode: EmbreeMode) -> Result<Self, EmbreeError> {
+    ///
+    /// Errors: [`Error::Setting`] (`embree_mode`) for a mode the linked Embree does not have,
+    /// [`Error::Embree`] for Embree's own.
+    pub fn new(device: &Device, mesh: &Mesh, mode: EmbreeMode) -> Result<Self, Error> {
         EmbreeBackend::with_quality(device, mesh, mode, BuildQuality::High)
     }
 
@@ -80,13 +229,8 @@ impl EmbreeBackend {
         mesh: &Mesh,
         mode: EmbreeMode,
         quality: BuildQuality,
-    ) -> Result<Self, EmbreeError> {
-        let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
-        b.attach_triangles(&mesh.positions, &mesh.indices)?;
-        Ok(EmbreeBackend {
-            scene: b.commit()?,
-            mode,
-        })
+    ) -> Result<Self, Error> {
+        EmbreeBackend::with_filter(device, mesh, mode, quality, None)
     }
 
     /// [`EmbreeBackend::with_quality`] with a test every candidate hit must pass (alpha
@@ -97,7 +241,8 @@ impl EmbreeBackend {
         mode: EmbreeMode,
         quality: BuildQuality,
         filter: Option<Arc<dyn HitFilter>>,
-    ) -> Result<Self, EmbreeError> {
+    ) -> Result<Self, Error> {
+        let submit = Submissions::new(mode)?;
         let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
         let id = b.attach_triangles(&mesh.positions, &mesh.indices)?;
         if let Some(f) = filter {
@@ -106,6 +251,7 @@ impl EmbreeBackend {
         Ok(EmbreeBackend {
             scene: b.commit()?,
             mode,
+            submit,
         })
     }
 
@@ -126,31 +272,67 @@ impl Backend for EmbreeBackend {
     }
 
     fn intersect(&self, rays: &mut [RayHit], kind: StreamKind) {
-        intersect_in(&self.scene, self.mode.resolve(kind), rays);
+        self.scene.intersect(rays, self.submit.get(kind));
     }
 
     fn occluded(&self, rays: &mut [Ray], kind: StreamKind) {
-        occluded_in(&self.scene, self.mode.resolve(kind), rays);
+        self.scene.occluded(rays, self.submit.get(kind));
     }
 }
 
-/// Closest hits of `rays` on `scene`, submitted in `mode` (`Auto` as `Single`). The one place
-/// a mode becomes Embree calls: the backend and the benchmark's views of one scene share it.
-pub fn intersect_in(scene: &Scene, mode: EmbreeMode, rays: &mut [RayHit]) {
-    match mode {
-        EmbreeMode::CoherentStream => scene.intersect_stream(rays, StreamFlag::Coherent),
-        EmbreeMode::IncoherentStream => scene.intersect_stream(rays, StreamFlag::Incoherent),
-        EmbreeMode::Packet8 => scene.intersect8(rays, StreamFlag::Incoherent),
-        EmbreeMode::Single | EmbreeMode::Auto => rays.iter_mut().for_each(|r| scene.intersect1(r)),
-    }
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// Occlusion of `rays` on `scene`, submitted in `mode` (`Auto` as `Single`).
-pub fn occluded_in(scene: &Scene, mode: EmbreeMode, rays: &mut [Ray]) {
-    match mode {
-        EmbreeMode::CoherentStream => scene.occluded_stream(rays, StreamFlag::Coherent),
-        EmbreeMode::IncoherentStream => scene.occluded_stream(rays, StreamFlag::Incoherent),
-        EmbreeMode::Packet8 => scene.occluded8(rays, StreamFlag::Incoherent),
-        EmbreeMode::Single | EmbreeMode::Auto => rays.iter_mut().for_each(|r| scene.occluded1(r)),
+    #[test]
+    fn every_mode_parses_from_its_spelling_and_nothing_else_does() {
+        for m in EmbreeMode::ALL {
+            assert_eq!(EmbreeMode::parse(m.as_str()), Some(m));
+        }
+        for bad in ["", "stream", "packet2", "Packet8", "coherent"] {
+            assert_eq!(EmbreeMode::parse(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn auto_resolves_to_modes_the_linked_embree_has() {
+        for kind in [
+            StreamKind::Primary,
+            StreamKind::Cluster,
+            StreamKind::Unordered,
+        ] {
+            let m = EmbreeMode::Auto.resolve(kind);
+            assert_ne!(m, EmbreeMode::Auto);
+            assert!(m.available(), "{kind:?} -> {m:?}");
+            assert!(m.submission().is_ok());
+        }
+        assert_eq!(
+            EmbreeMode::Packet8.resolve(StreamKind::Primary),
+            EmbreeMode::Packet8
+        );
+    }
+
+    #[test]
+    fn a_mode_the_linked_embree_lacks_is_an_error_naming_it_and_the_version() {
+        for m in [EmbreeMode::CoherentStream, EmbreeMode::IncoherentStream] {
+            let checked = m.check();
+            assert_eq!(checked.is_ok(), HAS_STREAMS, "{checked:?}");
+            match checked {
+                Ok(()) => {}
+                Err(e) => {
+                    assert_eq!(e.setting, "embree_mode");
+                    assert_eq!(e.value, m.as_str());
+                    assert!(e.rule.contains(embree_version()), "{e}");
+                    assert!(e.rule.contains("packet8"), "{e}");
+                    assert!(!EmbreeMode::available_list().contains("stream"));
+                }
+            }
+        }
+        // Everything but the streams exists on both generations.
+        for m in EmbreeMode::ALL {
+            if !m.is_stream() {
+                assert!(m.check().is_ok(), "{m:?}");
+            }
+        }
     }
 }

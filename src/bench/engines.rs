@@ -9,7 +9,7 @@
 use crate::backend::bvh::{BvhBackend, BvhMode};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
 use crate::backend::{Backend, BackendChoice, StreamKind, TraversalStats};
-use crate::embree::Scene as EmbreeScene;
+use crate::embree::{Scene as EmbreeScene, Submission, HAS_STREAMS};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
 use std::time::Instant;
@@ -80,12 +80,19 @@ impl Engine {
     /// Every engine of a backend, in report order.
     pub fn all_of(kind: BackendKind) -> Vec<Engine> {
         match kind {
-            BackendKind::Embree => vec![
+            // Embree 3: the loop, both streams and packets of eight; Embree 4 (no streams):
+            // the loop and every packet width with and without the coherent hint.
+            BackendKind::Embree if HAS_STREAMS => vec![
                 Engine::Embree(EmbreeMode::Single),
                 Engine::Embree(EmbreeMode::IncoherentStream),
                 Engine::Embree(EmbreeMode::CoherentStream),
                 Engine::Embree(EmbreeMode::Packet8),
             ],
+            BackendKind::Embree => EmbreeMode::available_modes()
+                .into_iter()
+                .filter(|m| *m != EmbreeMode::Auto)
+                .map(Engine::Embree)
+                .collect(),
             BackendKind::Bvh => vec![
                 Engine::Bvh { cluster: false },
                 Engine::Bvh { cluster: true },
@@ -126,13 +133,17 @@ impl Engine {
 /// Embree's committed scene seen through one submission mode.
 pub struct EmbreeView<'a> {
     scene: &'a EmbreeScene,
-    mode: EmbreeMode,
+    how: Submission,
 }
 
 impl<'a> EmbreeView<'a> {
-    /// `scene` traced in `mode` (`Auto` behaves as `Single`).
-    pub fn new(scene: &'a EmbreeScene, mode: EmbreeMode) -> Self {
-        EmbreeView { scene, mode }
+    /// `scene` traced in `mode` (`Auto` behaves as `Single`); an error for a mode the linked
+    /// Embree does not have ([`EmbreeMode::check`]).
+    pub fn new(scene: &'a EmbreeScene, mode: EmbreeMode) -> Result<Self, crate::Error> {
+        Ok(EmbreeView {
+            scene,
+            how: mode.submission()?,
+        })
     }
 }
 
@@ -142,11 +153,11 @@ impl Backend for EmbreeView<'_> {
     }
 
     fn intersect(&self, rays: &mut [RayHit], _kind: StreamKind) {
-        crate::backend::embree::intersect_in(self.scene, self.mode, rays);
+        self.scene.intersect(rays, self.how);
     }
 
     fn occluded(&self, rays: &mut [Ray], _kind: StreamKind) {
-        crate::backend::embree::occluded_in(self.scene, self.mode, rays);
+        self.scene.occluded(rays, self.how);
     }
 }
 
@@ -219,7 +230,7 @@ impl Engines {
     /// True if the engine's backend was built.
     pub fn has(&self, e: Engine) -> bool {
         match e {
-            Engine::Embree(_) => true,
+            Engine::Embree(m) => m.available(),
             Engine::Bvh { .. } | Engine::BvhEntry => self.bvh.is_some(),
         }
     }
@@ -229,12 +240,17 @@ impl Engines {
         self.bvh.as_ref().map(|(b, _)| b)
     }
 
-    /// Traces one cluster of closest-hit records with engine `e` (no-op if not built; the
+    /// Traces one cluster of closest-hit records with engine `e` (no-op if not built or not in
+    /// the linked Embree; the
     /// `entry` engine without its classes' cuts starts at the root).
     #[inline]
     pub fn intersect(&self, e: Engine, rays: &mut [RayHit]) {
         match e {
-            Engine::Embree(m) => EmbreeView::new(self.embree.scene(), m).intersect(rays, e.kind()),
+            Engine::Embree(m) => {
+                if let Ok(view) = EmbreeView::new(self.embree.scene(), m) {
+                    view.intersect(rays, e.kind());
+                }
+            }
             Engine::Bvh { .. } | Engine::BvhEntry => {
                 if let Some((b, _)) = &self.bvh {
                     b.intersect(rays, e.kind());
@@ -243,11 +259,16 @@ impl Engines {
         }
     }
 
-    /// Traces one cluster of shadow rays with engine `e` (no-op if not built).
+    /// Traces one cluster of shadow rays with engine `e` (no-op if not built or not in the
+    /// linked Embree).
     #[inline]
     pub fn occluded(&self, e: Engine, rays: &mut [Ray]) {
         match e {
-            Engine::Embree(m) => EmbreeView::new(self.embree.scene(), m).occluded(rays, e.kind()),
+            Engine::Embree(m) => {
+                if let Ok(view) = EmbreeView::new(self.embree.scene(), m) {
+                    view.occluded(rays, e.kind());
+                }
+            }
             Engine::Bvh { .. } | Engine::BvhEntry => {
                 if let Some((b, _)) = &self.bvh {
                     b.occluded(rays, e.kind());

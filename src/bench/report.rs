@@ -241,6 +241,10 @@ pub struct BenchReport {
     pub load_s: f64,
     /// Seconds to build the Embree scene.
     pub embree_build_s: f64,
+    /// The Embree version traced with (`"3.13.5"`, `"4.3.3"`): which modes exist and what
+    /// `auto` picks depend on it. Absent in reports written before Embree 4 support.
+    #[serde(default)]
+    pub embree_version: Option<String>,
     /// Seconds to build the BVH (absent when not built).
     pub bvh_build_s: Option<f64>,
     /// BVH bytes per triangle (nodes + triangle records).
@@ -343,8 +347,12 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "build: embree {:.2} s{}; workload {:.2} s; shadow rays to {}",
+            "build: embree {:.2} s{}{}; workload {:.2} s; shadow rays to {}",
             self.embree_build_s,
+            self.embree_version
+                .as_deref()
+                .map(|v| format!(" (Embree {v})"))
+                .unwrap_or_default(),
             self.bvh_build_s
                 .map(|b| format!(
                     ", bvh {:.2} s ({:.1} B/tri, {})",

@@ -7,8 +7,9 @@ use super::orderings::{default_local_window, order_stream_with, BenchOrder, Clas
 use super::report::{BenchReport, ComboResult, StreamInfo, SweepPoint, SweepResult};
 use super::workload::{RayKind, Stream, Workload};
 use crate::backend::embree::EmbreeMode;
-use crate::backend::TraversalStats;
+use crate::backend::{StreamKind, TraversalStats};
 use crate::cluster::{ClusterParams, Order, StreamOrder};
+use crate::embree::HAS_STREAMS;
 use crate::ray::{Ray, RayHit};
 use crate::scene::Aabb;
 use rayon::prelude::*;
@@ -646,7 +647,12 @@ fn set_ratios(results: &mut [ComboResult]) {
 fn sweep_engines(engines: &Engines) -> Vec<Engine> {
     [
         Engine::Embree(EmbreeMode::Single),
-        Engine::Embree(EmbreeMode::CoherentStream),
+        // Embree 3's coherent stream; on Embree 4 the packet mode `auto` gives clusters.
+        Engine::Embree(if HAS_STREAMS {
+            EmbreeMode::CoherentStream
+        } else {
+            EmbreeMode::Auto.resolve(StreamKind::Cluster)
+        }),
         Engine::Bvh { cluster: false },
         Engine::Bvh { cluster: true },
     ]

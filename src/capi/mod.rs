@@ -81,3 +81,11 @@ pub extern "C" fn clustray_version() -> *const c_char {
     const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), "\0");
     VERSION.as_ptr() as *const c_char
 }
+
+/// The version of the Embree this library is linked with, e.g. `"3.13.5"` (Debian 12) or
+/// `"4.3.3"` (Debian 13): Embree 4 has no ray-stream API, so the Embree backend submits
+/// clusters differently there (the images are the same). A static string; never NULL.
+#[no_mangle]
+pub extern "C" fn clustray_embree_version() -> *const c_char {
+    clustray_sys::embree::RTC_VERSION_STRING.as_ptr() as *const c_char
+}

@@ -479,6 +479,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         }),
         load_s,
         embree_build_s: engines.embree_build_s,
+        embree_version: Some(clustray::embree::EMBREE_VERSION.to_string()),
         bvh_build_s: engines.bvh_build_s,
         bvh_bytes_per_triangle: engines.bvh_bytes_per_triangle,
         bvh_isa: engines.bvh_isa.map(|i| i.name().to_string()),

@@ -13,7 +13,7 @@ mod plot;
 mod render;
 mod scene_flags;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use clustray::cluster::ClusterParams;
 
 /// The cluster-shape knobs of `render` and `bench`: each replaces that value of the backend's
@@ -108,6 +108,7 @@ fn flag_of(setting: &str) -> &str {
         "max_paths" => "--max-paths",
         "cluster_angle" => "--cluster-angle",
         "cluster_cells" => "--cluster-cells",
+        "embree_mode" => "--embree-mode",
         "max_cluster" => "--max-cluster",
         "min_cluster" => "minimum cluster size",
         other => other,
@@ -125,7 +126,20 @@ pub fn main() -> i32 {
             return 1;
         }
     };
-    let cli = match Cli::try_parse() {
+    // `--version` names the Embree clustray is linked with too (3 or 4, found at build time).
+    let version: &'static str = Box::leak(
+        format!(
+            "{} (Embree {})",
+            env!("CARGO_PKG_VERSION"),
+            clustray::embree::EMBREE_VERSION
+        )
+        .into_boxed_str(),
+    );
+    let parsed = Cli::command()
+        .version(version)
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };

@@ -44,8 +44,8 @@ pub struct RenderArgs {
     /// How the BVH backend traces a cluster: cluster (one walk for all rays) or single.
     #[arg(long, default_value = "cluster")]
     pub bvh_mode: String,
-    /// How Embree is given each cluster: auto, coherent-stream, incoherent-stream, single,
-    /// packet8.
+    /// How Embree is given each cluster: auto, single, packet4/8/16, coherent-packet4/8/16, and
+    /// on Embree 3 coherent-stream and incoherent-stream.
     #[arg(long, default_value = "auto")]
     pub embree_mode: String,
     /// Acceleration-structure build: low, medium or high (default: high up to 1M triangles,
@@ -186,10 +186,13 @@ pub(crate) fn parse_build_quality(s: Option<&str>) -> Result<Option<BuildQuality
 pub(crate) fn backend_choice(a: &RenderArgs) -> Result<BackendChoice, CliError> {
     let embree_mode = EmbreeMode::parse(&a.embree_mode).ok_or_else(|| {
         CliError::usage(format!(
-            "--embree-mode {}: expected auto, coherent-stream, incoherent-stream, single or packet8",
-            a.embree_mode
+            "--embree-mode {}: expected one of {} (Embree {})",
+            a.embree_mode,
+            EmbreeMode::available_list(),
+            clustray::embree::EMBREE_VERSION
         ))
     })?;
+    embree_mode.check().map_err(CliError::setting)?;
     let bvh_mode = BvhMode::parse(&a.bvh_mode).ok_or_else(|| {
         CliError::usage(format!(
             "--bvh-mode {}: expected single or cluster",
@@ -341,6 +344,8 @@ fn stats_json(
         "order": s.order.as_str(),
         "resolved_order": stats.order.as_str(),
         "backend": a.backend,
+        "embree_version": (a.backend == "embree").then_some(clustray::embree::EMBREE_VERSION),
+        "embree_mode": (a.backend == "embree").then_some(a.embree_mode.as_str()),
         "bvh_isa": bvh_isa.map(|i| i.name()),
         "threads": rayon::current_num_threads(),
         "cluster_angle": s.cluster.angle_deg,
@@ -386,6 +391,23 @@ macro_rules! outln {
     }};
 }
 
+/// The summary's `embree:` line when the backend is Embree: which generation traced, and how
+/// each kind of stream was submitted (`embree: 4.3.3, mode auto: camera rays coherent-packet8,
+/// clusters packet8, unordered single`).
+fn embree_note(a: &RenderArgs) -> Option<String> {
+    use clustray::backend::StreamKind;
+    let mode = EmbreeMode::parse(&a.embree_mode).filter(|_| a.backend == "embree")?;
+    let by_kind = |k| mode.resolve(k).as_str();
+    Some(format!(
+        "embree: {}, mode {}: camera rays {}, clusters {}, unordered {}",
+        clustray::embree::EMBREE_VERSION,
+        mode.as_str(),
+        by_kind(StreamKind::Primary),
+        by_kind(StreamKind::Cluster),
+        by_kind(StreamKind::Unordered)
+    ))
+}
+
 fn print_summary(
     a: &RenderArgs,
     scene: &clustray::scene::Scene,
@@ -410,9 +432,12 @@ fn print_summary(
         stats.order.as_str(),
         load_s,
         build_s,
-        quality.as_str()
+        quality.as_str(),
     );
     outln!("sky: {}", describe_sky(&scene.sky));
+    if let Some(note) = embree_note(a) {
+        outln!("{note}");
+    }
     outln!("depth       rays     shadow   clusters  mean  max   order ms  trace ms  shade ms");
     for (d, ds) in stats.depths.iter().enumerate() {
         outln!(

@@ -159,8 +159,10 @@ impl Device {
         }
     }
 
-    /// Whether this Embree build supports ray streams (`rtcIntersect1M`) natively.
+    /// Whether this Embree build supports ray streams (`rtcIntersect1M`) natively (never on
+    /// Embree 4, which has no stream API).
     pub fn supports_streams(&self) -> bool {
+        #[cfg(embree3)]
         // SAFETY: valid device, read-only property query.
         unsafe {
             rtc::rtcGetDeviceProperty(
@@ -168,6 +170,8 @@ impl Device {
                 rtc::RTCDeviceProperty_RTC_DEVICE_PROPERTY_RAY_STREAM_SUPPORTED,
             ) != 0
         }
+        #[cfg(embree4)]
+        false
     }
 
     /// Embree's version string, e.g. `"3.13.5"`.

@@ -1,7 +1,7 @@
-//! Embree scenes: triangle geometry from our own arrays, commit, and queries.
+//! Embree scenes: triangle geometry from our own arrays, commit; the queries are in `query.rs`.
 
 use super::device::{Device, EmbreeError};
-use crate::ray::{HitFilter, Ray, RayHit};
+use crate::ray::HitFilter;
 use clustray_sys::embree as rtc;
 use std::sync::Arc;
 
@@ -55,51 +55,6 @@ impl SceneFlags {
         }
         f
     }
-}
-
-/// The coherence hint passed with a ray stream (`RTC_INTERSECT_CONTEXT_FLAG_*`).
-///
-/// Embree cuts coherent streams into SoA packets, which pays only when the rays of a packet
-/// really travel together (camera rays, tight clusters); `rtcIntersect1` ignores the flag.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StreamFlag {
-    /// Rays of the stream are coherent: Embree traces them as packets.
-    Coherent,
-    /// Rays are incoherent: Embree traces them one by one inside the stream call.
-    Incoherent,
-}
-
-fn context(flag: StreamFlag) -> rtc::RTCIntersectContext {
-    let mut ctx = rtc::rtc_init_intersect_context();
-    ctx.flags = match flag {
-        StreamFlag::Coherent => rtc::RTCIntersectContextFlags_RTC_INTERSECT_CONTEXT_FLAG_COHERENT,
-        StreamFlag::Incoherent => {
-            rtc::RTCIntersectContextFlags_RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT
-        }
-    };
-    ctx
-}
-
-/// Writes up to eight rays into the lanes of packet `p`; returns the packet's valid mask (-1 for
-/// the lanes filled, 0 for the rest).
-fn to_packet<'a>(rays: impl Iterator<Item = &'a Ray>, p: &mut rtc::RTCRay8) -> [i32; 8] {
-    let mut valid = [0i32; 8];
-    for (i, r) in rays.enumerate() {
-        valid[i] = -1;
-        p.org_x[i] = r.org_x;
-        p.org_y[i] = r.org_y;
-        p.org_z[i] = r.org_z;
-        p.tnear[i] = r.tnear;
-        p.dir_x[i] = r.dir_x;
-        p.dir_y[i] = r.dir_y;
-        p.dir_z[i] = r.dir_z;
-        p.time[i] = r.time;
-        p.tfar[i] = r.tfar;
-        p.mask[i] = r.mask;
-        p.id[i] = r.id;
-        p.flags[i] = r.flags;
-    }
-    valid
 }
 
 /// Owns an `RTCScene` handle.
@@ -327,123 +282,15 @@ pub struct Scene {
     device: Device,
 }
 
-/// Largest stream handed to Embree in one call (`M` is an `unsigned int`).
-const MAX_STREAM: usize = 1 << 30;
-
 impl Scene {
     /// The device this scene was created on.
     pub fn device(&self) -> &Device {
         &self.device
     }
 
-    /// Closest hit of one ray (`rtcIntersect1`).
-    #[inline]
-    pub fn intersect1(&self, rayhit: &mut RayHit) {
-        let mut ctx = context(StreamFlag::Incoherent);
-        // SAFETY: `RayHit` has `RTCRayHit`'s layout and alignment (checked at compile time in
-        // `ray.rs`); the scene is committed and `ctx` lives for the call.
-        unsafe {
-            rtc::rtcIntersect1(
-                self.raw.0,
-                &mut ctx,
-                rayhit as *mut RayHit as *mut rtc::RTCRayHit,
-            )
-        };
-    }
-
-    /// Occlusion of one ray (`rtcOccluded1`): sets `tfar = -inf` if something blocks it.
-    #[inline]
-    pub fn occluded1(&self, ray: &mut Ray) {
-        let mut ctx = context(StreamFlag::Incoherent);
-        // SAFETY: `Ray` has `RTCRay`'s layout and alignment; scene committed.
-        unsafe { rtc::rtcOccluded1(self.raw.0, &mut ctx, ray as *mut Ray as *mut rtc::RTCRay) };
-    }
-
-    /// Closest hits of a stream of rays (`rtcIntersect1M`). Embree may process them in any
-    /// order internally; each record's result stays in its own slot.
-    pub fn intersect_stream(&self, rays: &mut [RayHit], flag: StreamFlag) {
-        let mut ctx = context(flag);
-        for chunk in rays.chunks_mut(MAX_STREAM) {
-            // SAFETY: `chunk` is a valid, 16-byte aligned array of `RTCRayHit`-layout records of
-            // length <= 2^30 with stride 80; scene committed.
-            unsafe {
-                rtc::rtcIntersect1M(
-                    self.raw.0,
-                    &mut ctx,
-                    chunk.as_mut_ptr() as *mut rtc::RTCRayHit,
-                    chunk.len() as u32,
-                    std::mem::size_of::<RayHit>(),
-                )
-            };
-        }
-    }
-
-    /// Occlusion of a stream of rays (`rtcOccluded1M`).
-    pub fn occluded_stream(&self, rays: &mut [Ray], flag: StreamFlag) {
-        let mut ctx = context(flag);
-        for chunk in rays.chunks_mut(MAX_STREAM) {
-            // SAFETY: as in `intersect_stream`, for `RTCRay`-layout records of stride 48.
-            unsafe {
-                rtc::rtcOccluded1M(
-                    self.raw.0,
-                    &mut ctx,
-                    chunk.as_mut_ptr() as *mut rtc::RTCRay,
-                    chunk.len() as u32,
-                    std::mem::size_of::<Ray>(),
-                )
-            };
-        }
-    }
-
-    /// Closest hits of `rays` in SIMD packets of eight (`rtcIntersect8`), each packet the next
-    /// eight records; a last short packet leaves its missing lanes invalid.
-    pub fn intersect8(&self, rays: &mut [RayHit], flag: StreamFlag) {
-        let mut ctx = context(flag);
-        let mut p = rtc::RTCRayHit8::default();
-        for chunk in rays.chunks_mut(8) {
-            let valid = to_packet(chunk.iter().map(|r| &r.ray), &mut p.ray);
-            // Embree writes a lane's hit only when it hits: a miss keeps the record's own.
-            for (i, r) in chunk.iter().enumerate() {
-                let h = &r.hit;
-                p.hit.Ng_x[i] = h.ng_x;
-                p.hit.Ng_y[i] = h.ng_y;
-                p.hit.Ng_z[i] = h.ng_z;
-                p.hit.u[i] = h.u;
-                p.hit.v[i] = h.v;
-                p.hit.primID[i] = h.prim_id;
-                p.hit.geomID[i] = h.geom_id;
-                p.hit.instID[0][i] = h.inst_id;
-            }
-            // SAFETY: `p` is an aligned `RTCRayHit8` and `valid` eight ints that live for the
-            // call; the scene is committed.
-            unsafe { rtc::rtcIntersect8(valid.as_ptr(), self.raw.0, &mut ctx, &mut p) };
-            for (i, r) in chunk.iter_mut().enumerate() {
-                r.ray.tfar = p.ray.tfar[i];
-                let h = &mut r.hit;
-                h.ng_x = p.hit.Ng_x[i];
-                h.ng_y = p.hit.Ng_y[i];
-                h.ng_z = p.hit.Ng_z[i];
-                h.u = p.hit.u[i];
-                h.v = p.hit.v[i];
-                h.prim_id = p.hit.primID[i];
-                h.geom_id = p.hit.geomID[i];
-                h.inst_id = p.hit.instID[0][i];
-            }
-        }
-    }
-
-    /// Occlusion of `rays` in SIMD packets of eight (`rtcOccluded8`).
-    pub fn occluded8(&self, rays: &mut [Ray], flag: StreamFlag) {
-        let mut ctx = context(flag);
-        let mut p = rtc::RTCRay8::default();
-        for chunk in rays.chunks_mut(8) {
-            let valid = to_packet(chunk.iter(), &mut p);
-            // SAFETY: as in `intersect8`, for an `RTCRay8`.
-            unsafe { rtc::rtcOccluded8(valid.as_ptr(), self.raw.0, &mut ctx, &mut p) };
-            for (i, r) in chunk.iter_mut().enumerate() {
-                r.tfar = p.tfar[i];
-            }
-        }
+    /// The raw handle, for the queries in `query.rs`.
+    pub(super) fn raw(&self) -> rtc::RTCScene {
+        self.raw.0
     }
 
     /// `Err` if any Embree call on this scene's device failed since the last check
