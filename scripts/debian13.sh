@@ -9,8 +9,8 @@
 #
 # The root is kept in $CLUSTRAY_DEBIAN13_ROOT (default /var/cache/clustray/debian13) and reused
 # while it is complete (a marker file written last); a missing or half-made one is made again.
-# The root holds only the base system and make/git: the project's packages are installed by the
-# README's commands themselves (`make render` and `make test` run `make deps`), which is what
+# The root holds only the base system, make, git and python3 (for scripts/embree_modes.sh): the
+# project's packages are installed by the README's commands themselves (`make render` and `make test` run `make deps`), which is what
 # this checks. Each run clones HEAD afresh into the root; ../shared (the scenes) is bind-mounted
 # read-only beside the clone, as on a developer's machine. The build's target directory is kept
 # in the root between runs (CLUSTRAY_DEBIAN13_FRESH=1 removes it first).
@@ -49,7 +49,7 @@ make_root() {
   rm -rf "$tmp"
   mkdir -p "$(dirname "$root")"
   say "making a Debian 13 root in $root (debootstrap trixie from $mirror)"
-  debootstrap --variant=minbase --include=ca-certificates,make,git trixie "$tmp" "$mirror" \
+  debootstrap --variant=minbase --include=ca-certificates,make,git,python3 trixie "$tmp" "$mirror" \
     >"$tmp.log" 2>&1 || { tail -20 "$tmp.log" >&2; exit 1; }
   rm -f "$tmp.log"
   touch "$tmp/.clustray-root-complete"

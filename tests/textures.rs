@@ -392,3 +392,43 @@ fn bump_and_normal_maps_tilt_the_shading_normal_as_the_closed_form_says() {
         );
     }
 }
+
+#[test]
+fn texture_names_written_on_windows_in_another_case_are_found_with_a_warning() {
+    // McGuire's Sponza names `SP_LUK.JPG` for `sp_luk.JPG`, some MTLs `Maps\X.png` for maps/x.png.
+    let dir = tmpdir("windows_names");
+    std::fs::create_dir_all(dir.join("maps")).unwrap();
+    let texels = [[200, 60, 30, 255]; 4];
+    quadrant_png(&dir.join("maps/albedo.png"), texels);
+    std::fs::write(
+        dir.join("plane.mtl"),
+        "newmtl tex\nKd 0.8 0.8 0.8\nmap_Kd MAPS\\Albedo.PNG\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("plane.obj"),
+        format!("mtllib plane.mtl\n{}", quad_obj(0.0, 0, "tex")),
+    )
+    .unwrap();
+    std::fs::write(dir.join("plane.toml"), "environment = [1.0, 1.0, 1.0]\n").unwrap();
+    let scene = load_obj(&dir.join("plane.obj"), &LoadOptions::default()).unwrap();
+    let w: Vec<_> = scene.warnings.iter().collect();
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert_eq!(w[0].kind, clustray::scene::WarningKind::TextureNameCase);
+    assert_eq!(w[0].line, Some(3));
+    assert!(w[0].file.ends_with("plane.mtl"), "{}", w[0]);
+    assert!(w[0].message.contains("MAPS\\Albedo.PNG"), "{}", w[0]);
+    assert!(w[0].message.contains("maps/albedo.png"), "{}", w[0]);
+    let m = scene.materials.iter().find(|m| m.name == "tex").unwrap();
+    assert!(m.textures.diffuse.is_some(), "the colour map is used");
+    // A name that matches nothing, in any case, is still a missing texture.
+    std::fs::write(
+        dir.join("plane.mtl"),
+        "newmtl tex\nKd 0.8 0.8 0.8\nmap_Kd MAPS\\Other.PNG\n",
+    )
+    .unwrap();
+    let scene = load_obj(&dir.join("plane.obj"), &LoadOptions::default()).unwrap();
+    let kinds: Vec<_> = scene.warnings.iter().map(|w| w.kind).collect();
+    assert_eq!(kinds, [clustray::scene::WarningKind::MissingTexture]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -27,6 +27,7 @@ use super::obj::chunk::NO_MATERIAL;
 use super::obj::mtl::{parse_mtl, MapSlot, MapStatement, MtlFile, MtlMaterial};
 use super::obj::{parse_obj, ObjParse};
 use super::texture::{MaterialTextures, Texture, TextureMap};
+use super::texture_name::find_texture;
 use super::{CameraDesc, Material, ParseError, Scene, Sidecar, SidecarError, Warning, WarningKind};
 use crate::sky::{Sky, SkyError};
 use glam::Vec3;
@@ -219,21 +220,6 @@ fn load_mtllibs(
     out
 }
 
-/// Where a texture named in an MTL is looked for: relative to the MTL's directory (absolute
-/// names stay absolute), then with `\` read as `/`, then its base name beside the MTL.
-fn texture_path(mtl_dir: &Path, file: &str) -> PathBuf {
-    let first = mtl_dir.join(file);
-    let slashed = file.replace('\\', "/");
-    let mut candidates = vec![first.clone(), mtl_dir.join(&slashed)];
-    if let Some(base) = Path::new(&slashed).file_name() {
-        candidates.push(mtl_dir.join(base));
-    }
-    candidates
-        .into_iter()
-        .find(|p| p.is_file())
-        .unwrap_or(first)
-}
-
 /// Largest texture file read.
 const MAX_TEXTURE_BYTES: u64 = 1 << 30;
 
@@ -267,19 +253,25 @@ fn load_textures(
     materials: &[&MtlMaterial],
     warnings: &mut Vec<Warning>,
 ) -> Vec<MaterialTextures> {
+    // Each file once: its path, whether it was found only by ignoring case, its uses.
     let mut uses: Vec<(PathBuf, Vec<TextureUse>)> = Vec::new();
+    let mut case_found: Vec<(usize, String)> = Vec::new();
     let mut by_key: HashMap<PathBuf, usize> = HashMap::new();
     let mut mi = 0usize;
     for (mtl, lib) in libs {
         let dir = mtl.parent().map(Path::to_path_buf).unwrap_or_default();
         for m in &lib.materials {
             for st in &m.maps {
-                let path = texture_path(&dir, &st.file);
+                let found = find_texture(&dir, &st.file);
+                let path = found.path;
                 let key = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
                 let k = *by_key.entry(key).or_insert_with(|| {
                     uses.push((path, Vec::new()));
                     uses.len() - 1
                 });
+                if found.case_differs && !case_found.iter().any(|(i, _)| *i == k) {
+                    case_found.push((k, st.file.clone()));
+                }
                 uses[k].1.push(TextureUse {
                     material: mi,
                     statement: st,
@@ -288,6 +280,20 @@ fn load_textures(
             }
             mi += 1;
         }
+    }
+    for (k, written) in case_found {
+        let (path, users) = &uses[k];
+        let u = &users[0];
+        warnings.push(Warning::new(
+            WarningKind::TextureNameCase,
+            u.mtl,
+            Some(u.statement.line),
+            format!(
+                "texture '{written}' (material '{}') is not on disk in that letter case; using '{}'",
+                materials[u.material].name,
+                path.display()
+            ),
+        ));
     }
     let decoded: Vec<Result<Arc<Texture>, String>> = uses
         .par_iter()

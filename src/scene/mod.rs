@@ -11,6 +11,7 @@ mod obj;
 mod parse_error;
 mod sidecar;
 pub mod texture;
+mod texture_name;
 mod warning;
 
 pub use alpha::AlphaMask;

@@ -68,6 +68,9 @@ pub enum WarningKind {
     /// A texture that cannot be used (missing, unreadable, not decodable): its materials keep
     /// their constants.
     MissingTexture,
+    /// A texture named in another letter case than the file on disk (scene files written on
+    /// Windows): the file found by ignoring case is used.
+    TextureNameCase,
     /// A `usemtl` name no material library defines: its faces are default grey.
     UnknownMaterial,
     /// Emissive triangles of zero area, dropped (they would emit nothing).
