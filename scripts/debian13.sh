@@ -91,6 +91,12 @@ cp -L /etc/resolv.conf "$root/etc/resolv.conf" 2>/dev/null || true
 bind "$rustup_home" "$root/opt/rustup" ro
 # CARGO_HOME stays writable: the crates the build downloads are cached there for the next run.
 bind "$cargo_home" "$root/opt/cargo"
+# cargo-nextest, where this machine has it outside CARGO_HOME (the test command uses it).
+if nextest=$(command -v cargo-nextest) && [ "${nextest#"$cargo_home"}" = "$nextest" ]; then
+  mkdir -p "$root/usr/local/bin"
+  touch "$root/usr/local/bin/cargo-nextest"
+  bind "$nextest" "$root/usr/local/bin/cargo-nextest" ro
+fi
 
 work="$root/build"
 mkdir -p "$work"

@@ -35,9 +35,14 @@ fn bench_json_has_the_required_fields() {
     let rays = v["rays"].as_u64().unwrap();
     assert!(rays > 0 && rays <= 6000, "{rays}");
     let results = v["results"].as_array().unwrap();
-    // Embree: 4 modes (single, incoherent and coherent stream, packets of eight) x 3 orders;
-    // BVH: 2 modes x 3 orders.
-    assert_eq!(results.len(), 18);
+    // Embree: its modes (Embree 3: single, incoherent and coherent stream, packets of eight;
+    // Embree 4: single and packets of 4/8/16 with either hint) x 3 orders; BVH: 2 modes x 3.
+    let embree_modes = if clustray::embree::HAS_STREAMS { 4 } else { 7 };
+    assert_eq!(
+        clustray::bench::Engine::all_of(clustray::bench::BackendKind::Embree).len(),
+        embree_modes
+    );
+    assert_eq!(results.len(), 3 * embree_modes + 3 * 2);
     let mut baseline = 0;
     for r in results {
         let backend = r["backend"].as_str().unwrap();

@@ -37,6 +37,12 @@ fn mpirun(np: usize, args: &[String], envs: &[(&str, &str)]) -> Output {
         .args([
             "--allow-run-as-root",
             "--oversubscribe",
+            // One machine: shared memory between the ranks. OpenMPI 5 (Debian 13) otherwise also
+            // opens its TCP transport, finds no interface pair but loopback, and says so on
+            // stderr in lines that interleave with the ranks' own.
+            "--mca",
+            "btl",
+            "^tcp",
             "-np",
             &np.to_string(),
         ])

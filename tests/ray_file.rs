@@ -83,10 +83,11 @@ fn a_dumped_workload_read_back_gives_the_same_figures() {
         assert_eq!(figures(&made), figures(&read), "{name}");
         assert_eq!(read["rays_file"].as_str(), file.to_str());
         assert_eq!(made["emitter_shadows"], read["emitter_shadows"]);
-        // All ten orderings on both backends (four Embree modes, two BVH modes), plus the
-        // BVH's entry mode.
+        // All ten orderings on both backends (four Embree modes on Embree 3, seven on Embree 4;
+        // two BVH modes), plus the BVH's entry mode.
+        let embree_modes = if clustray::embree::HAS_STREAMS { 4 } else { 7 };
         let results = read["results"].as_array().unwrap();
-        assert_eq!(results.len(), 4 * 10 + 2 * 10 + 1);
+        assert_eq!(results.len(), embree_modes * 10 + 2 * 10 + 1);
         let entry = results.iter().find(|r| r["mode"] == "entry").unwrap();
         assert_eq!(entry["order"], "ray-classes");
         assert!(entry["classes"].as_u64().unwrap() > 0);
