@@ -70,8 +70,8 @@ cleanup() {
 }
 trap cleanup EXIT
 
-bind() { # bind SRC DEST [ro]
-  mkdir -p "$2"
+bind() { # bind SRC DEST [ro]: a folder or a file
+  if [ -d "$1" ]; then mkdir -p "$2"; else mkdir -p "$(dirname "$2")"; touch "$2"; fi
   mount --bind "$1" "$2"
   mounts+=("$2")
   if [ "${3:-}" = ro ]; then
@@ -93,8 +93,6 @@ bind "$rustup_home" "$root/opt/rustup" ro
 bind "$cargo_home" "$root/opt/cargo"
 # cargo-nextest, where this machine has it outside CARGO_HOME (the test command uses it).
 if nextest=$(command -v cargo-nextest) && [ "${nextest#"$cargo_home"}" = "$nextest" ]; then
-  mkdir -p "$root/usr/local/bin"
-  touch "$root/usr/local/bin/cargo-nextest"
   bind "$nextest" "$root/usr/local/bin/cargo-nextest" ro
 fi
 
