@@ -29,7 +29,7 @@ CLUSTRAY=${CLUSTRAY:-${CARGO_TARGET_DIR:-target}/release/clustray}
 [ -x "$CLUSTRAY" ] || cargo build --release --bin clustray
 VERSION=$("$CLUSTRAY" --version)
 # The modes this Embree has: the --embree-mode error for a bad value lists them.
-MODES=$("$CLUSTRAY" render "$SCENE" --embree-mode list 2>&1 | grep -oP 'one of \K[^(]*' | tr -d ',' )
+MODES=$( ("$CLUSTRAY" render "$SCENE" --embree-mode list 2>&1 || true) | grep -oP 'one of \K[^(]*' | tr -d ',')
 MODES=$(echo $MODES | tr ' ' '\n' | grep -v '^auto$' | tr '\n' ' ')
 OUT=${OUT:-$(mktemp /tmp/embree_modes.XXXXXX.jsonl)}
 : > "$OUT"
