@@ -171,11 +171,14 @@ impl EmbreeMode {
 }
 
 /// What `auto` uses on Embree 4 for camera rays, clusters and unordered rays, in that order:
-/// the fastest of the modes Embree 4 has, measured per ray kind (BENCHMARKS.md, "Embree 4").
+/// the fastest of the modes Embree 4 has, measured per ray kind (BENCHMARKS.md, "Embree 4"):
+/// the coherent hint pays on camera packets only (it halves the speed of secondary rays, as
+/// Embree 3's coherent streams do), and packets of eight beat the single-ray loop a little on
+/// secondary rays in every order measured.
 pub const AUTO_EMBREE4: [EmbreeMode; 3] = [
     EmbreeMode::CoherentPacket8,
     EmbreeMode::Packet8,
-    EmbreeMode::Single,
+    EmbreeMode::Packet8,
 ];
 
 /// The Embree version clustray is linked with, as `"4.3.3"` (the headers' version string).
