@@ -281,3 +281,49 @@ fn pixel_ranges_rendered_apart_give_the_same_image() {
     let s = settings(Order::Generation);
     assert!(render_pixels(&scene, &be, &s, 10..48 * 48 + 1, &mut Control::default()).is_err());
 }
+
+#[test]
+fn the_key_sort_is_told_the_key_bits_of_the_builder_that_made_the_keys() {
+    // With the origin grid derived from the ray count (`cells` 0), each depth's keys have as
+    // many bits as that depth's ray count needs. Declared with more bits (the pass's count),
+    // the sort's first digit would be the keys' top bits shifted down: a few buckets hold
+    // almost every ray, and one worker sorts them alone.
+    let scene = common::cornell();
+    let be = common::embree(&scene, EmbreeMode::Auto);
+    let s = RenderSettings {
+        width: 128,
+        height: 128,
+        spp: 8,
+        max_depth: 10,
+        order: Order::Clustered,
+        cluster: clustray::cluster::ClusterParams {
+            cells: 0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (_, stats) = render(&scene, &be, &s, &mut Control::default()).unwrap();
+    let mut checked = 0;
+    for (d, ds) in stats.depths.iter().enumerate().skip(1) {
+        eprintln!(
+            "depth {d}: {} rays, largest bucket {}, buckets used {}",
+            ds.rays, ds.largest_bucket, ds.buckets_used
+        );
+        if ds.rays >= 2000 {
+            // Misdeclared by three bits (one grid level), the first digit could take at most
+            // 2^5 = 32 values.
+            assert!(
+                ds.buckets_used >= 64,
+                "depth {d}: {} buckets used",
+                ds.buckets_used
+            );
+            let share = ds.largest_bucket as f64 / ds.rays as f64;
+            assert!(
+                share <= 0.1,
+                "depth {d}: {share:.3} of the rays in one bucket"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 4, "{checked} depths checked");
+}

@@ -111,6 +111,13 @@ pub struct OrderStats {
     pub max_cluster: usize,
     /// Distinct keys before splitting/merging (clustered order only).
     pub distinct_keys: usize,
+    /// Rays in the largest bucket of the first (top-digit) pass of the key sort, 0 where the
+    /// order sorts no keys. Each bucket is sorted by one worker, so a bucket holding most of
+    /// the rays means the sort ran on one thread: the keys' significant bits were
+    /// misdeclared, or the rays really share their top digit.
+    pub largest_bucket: usize,
+    /// Non-empty buckets of that first pass (of 256), 0 where no keys are sorted.
+    pub buckets_used: usize,
 }
 
 impl OrderStats {
@@ -121,6 +128,8 @@ impl OrderStats {
             clusters: clusters.len(),
             max_cluster: clusters.iter().map(|c| c.len as usize).max().unwrap_or(0),
             distinct_keys,
+            largest_bucket: 0,
+            buckets_used: 0,
         }
     }
 

@@ -147,6 +147,7 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
             Order::Random => 32,
             Order::Clustered => key_bits.min(32),
         };
+        let (mut largest_bucket, mut buckets_used) = (0, 0);
         if order == Order::Generation {
             // Born order: each region's records packed after the previous region's.
             let parts = split_by_len(&mut self.ordered, regions.iter().map(|r| r.len as usize));
@@ -165,7 +166,7 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
         } else {
             resize_for_overwrite(&mut self.keys, n, 0);
             let key = |i: usize| key_of(order, salt_key, keys, i);
-            bucket_pass(
+            (largest_bucket, buckets_used) = bucket_pass(
                 born,
                 regions,
                 key_bits,
@@ -187,6 +188,8 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
             0
         };
         self.stats = OrderStats::of(n, &self.clusters, distinct);
+        self.stats.largest_bucket = largest_bucket;
+        self.stats.buckets_used = buckets_used;
     }
 
     /// Orders all of `items` (born index = position), computing their keys from `ray(item)` =
@@ -323,7 +326,7 @@ impl<T: Copy + Default + Send + Sync> StreamOrder<T> {
 /// the `key_bits` low bits of their key. Only compact (key, born index) pairs are sorted: one
 /// pass puts them into 256 buckets by the key's top bits, each bucket is then sorted on the rest
 /// of the key while it sits in cache, and each record is copied once, from its born place
-/// straight into its slot.
+/// straight into its slot. Returns the size of the largest bucket and the buckets used.
 fn bucket_pass<U, T, K>(
     born: &[U],
     regions: &[Cluster],
@@ -332,14 +335,15 @@ fn bucket_pass<U, T, K>(
     pairs: &mut Vec<u64>,
     out: &mut [T],
     out_keys: &mut [u32],
-) where
+) -> (usize, usize)
+where
     U: Copy + Sync,
     T: Copy + Default + Send + Sync + From<U>,
     K: Fn(usize) -> u32 + Sync,
 {
     let n = out.len();
     if n == 0 {
-        return;
+        return (0, 0);
     }
     let digit_bits = key_bits.min(BUCKET_BITS);
     let shift = key_bits - digit_bits;
@@ -429,6 +433,8 @@ fn bucket_pass<U, T, K>(
                 *k = (w >> 32) as u32;
             }
         });
+    let used = bucket_len.iter().filter(|&&l| l > 0).count();
+    (bucket_len.into_iter().max().unwrap_or(0), used)
 }
 
 /// Runs covering a born buffer of `n` rays without holes, in pieces a parallel key pass can

@@ -143,6 +143,13 @@ pub struct DepthStats {
     pub clusters: u64,
     /// Largest cluster.
     pub max_cluster: u64,
+    /// Continuation rays in the largest bucket of the order's key sort (the most of any pass;
+    /// clustered and random order): a sort one worker does alone
+    /// ([`crate::cluster::OrderStats::largest_bucket`]).
+    pub largest_bucket: u64,
+    /// Non-empty buckets of that sort's first pass (of 256; the fewest of any pass): few
+    /// means the keys' top bits were not where the sort was told they are.
+    pub buckets_used: u64,
     /// Seconds spent ordering (sorting keys, cutting clusters, gathering each cluster's rays),
     /// continuation + shadow.
     pub order_s: f64,
@@ -159,6 +166,11 @@ impl DepthStats {
         self.shadow_rays += o.shadow_rays;
         self.clusters += o.clusters;
         self.max_cluster = self.max_cluster.max(o.max_cluster);
+        self.largest_bucket = self.largest_bucket.max(o.largest_bucket);
+        self.buckets_used = match (self.buckets_used, o.buckets_used) {
+            (0, b) | (b, 0) => b,
+            (a, b) => a.min(b),
+        };
         self.order_s += o.order_s;
         self.trace_s += o.trace_s;
         self.shade_s += o.shade_s;

@@ -125,6 +125,10 @@ struct PassBuffers {
     /// shading tasks write the next depth's into the same buffers.
     born: Vec<PathRay>,
     keys: Vec<u32>,
+    /// The significant bits of `keys`: those of the key builder that made them (its origin grid
+    /// depends on the ray count of the depth that spawned them, with `--cluster-cells 0`), not
+    /// of a builder for the pass.
+    key_bits: u32,
     /// Runs of `born` that hold rays.
     regions: Vec<Cluster>,
     /// The continuation rays in slot order; once they are shaded, the shadow rays in slot
@@ -263,16 +267,17 @@ impl PassCtx<'_> {
             camera_units = camera_streams(self.cx.first, n, self.camera_unit);
             &camera_units
         } else {
-            let kb = KeyBuilder::new(&s.cluster, self.bounds, n);
             buf.order.order(
                 s.order,
                 &s.cluster,
                 salt,
-                kb.key_bits(),
+                buf.key_bits,
                 &buf.born,
                 &buf.keys,
                 &buf.regions,
             );
+            ds.largest_bucket = buf.order.stats().largest_bucket as u64;
+            ds.buckets_used = buf.order.stats().buckets_used as u64;
             buf.order.clusters()
         };
         let rays: usize = units.iter().map(|c| c.len as usize).sum();
@@ -382,6 +387,7 @@ impl PassCtx<'_> {
             len,
         };
         ds.shadow_rays = outs.iter().map(|o| o.shadows as u64).sum();
+        buf.key_bits = kb.key_bits();
         buf.regions.clear();
         buf.regions
             .extend(units.iter().zip(&outs).map(|(c, o)| region(c, o.next)));
