@@ -328,6 +328,8 @@ fn stats_json(
                 "shadow_rays": d.shadow_rays,
                 "clusters": d.clusters,
                 "max_cluster": d.max_cluster,
+                "largest_bucket": d.largest_bucket,
+                "buckets_used": d.buckets_used,
                 "ordering_s": d.order_s,
                 "tracing_s": d.trace_s,
                 "shading_s": d.shade_s,
