@@ -3,14 +3,14 @@
 
 #[path = "bvh_util/cluster_key.rs"]
 mod cluster_key;
+#[path = "common/unzip.rs"]
+mod unzip;
 pub use cluster_key::cluster_key;
 
 use clustray::bvh::Bvh;
 use clustray::ray::{Ray, RayHit};
 use clustray::scene::{load_obj, LoadOptions, Mesh};
 use glam::Vec3;
-use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// A small deterministic PRNG (PCG32).
 pub struct Rng(u64);
@@ -92,38 +92,9 @@ pub fn soup(n: usize, seed: u64) -> Mesh {
     m
 }
 
-/// Unzips `zip` from the shared scenes into a directory under the cargo target dir (once)
-/// and loads `obj` from it.
+/// Loads `obj` from the shared scene archive `zip` (unpacked once, `common/unzip.rs`).
 pub fn shared_scene(zip: &str, obj: &str) -> Mesh {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/scenes")
-        .join(zip);
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join("scenes")
-        .join(zip.trim_end_matches(".zip"));
-    let path = dir.join(obj);
-    if !path.exists() {
-        std::fs::create_dir_all(&dir).expect("create scene dir");
-        let out = Command::new("unzip")
-            .arg("-o")
-            .arg("-q")
-            .arg(&src)
-            .arg("-d")
-            .arg(&dir)
-            .output()
-            .unwrap_or_else(|e| {
-                panic!(
-                    "cannot run `unzip` (needed to unpack {}): {e}",
-                    src.display()
-                )
-            });
-        assert!(
-            out.status.success(),
-            "unzip {} failed: {}",
-            src.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
+    let path = unzip::shared_scene_dir(zip.trim_end_matches(".zip")).join(obj);
     load_obj(&path, &LoadOptions::default())
         .unwrap_or_else(|e| panic!("loading {}: {e}", path.display()))
         .mesh

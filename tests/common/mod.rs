@@ -7,6 +7,7 @@ use clustray::scene::{load_obj, LoadOptions, Scene};
 use std::path::{Path, PathBuf};
 
 pub mod reference;
+pub mod unzip;
 
 /// Embree and the BVH (cluster walk) over `scene`, each with the scene's alpha mask as its hit
 /// filter, as the command line builds them (the library's factory; high build quality).
@@ -37,26 +38,6 @@ pub fn cornell() -> Scene {
         &LoadOptions::default(),
     )
     .expect("load")
-}
-
-/// Unzips `../shared/scenes/NAME.zip` once into `target/scenes/NAME/` and returns that dir.
-pub fn shared_scene_dir(name: &str) -> PathBuf {
-    let zip = root().join("../shared/scenes").join(format!("{name}.zip"));
-    let dir = root().join("target/scenes").join(name);
-    let marker = dir.join(".unzipped");
-    if !marker.exists() {
-        std::fs::create_dir_all(&dir).expect("create scene dir");
-        let st = std::process::Command::new("unzip")
-            .args(["-o", "-q"])
-            .arg(&zip)
-            .arg("-d")
-            .arg(&dir)
-            .status()
-            .expect("the `unzip` command is needed (apt-get install unzip)");
-        assert!(st.success(), "unzip {} failed", zip.display());
-        std::fs::write(&marker, b"").expect("marker");
-    }
-    dir
 }
 
 /// Loads a scene file.
