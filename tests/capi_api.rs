@@ -957,7 +957,14 @@ fn render_reports_progress_and_stops_when_cancelled() {
     assert_eq!(e, CLUSTRAY_ERROR_CANCELLED, "{}", last_message());
     assert!(last_message().contains("cancel"), "{}", last_message());
     assert!(untouched.iter().all(|&v| v == -3.0));
-    // Set from another thread during a render that would take minutes.
+    // Set during a render that would take minutes, once it reports progress (it is under
+    // way), by its own progress callback: no sleep, whatever the machine's speed.
+    unsafe extern "C" fn cancel_on_progress(f: f32, user: *mut std::ffi::c_void) {
+        if f > 0.0 {
+            // SAFETY: `user` is the test's AtomicI32 cancel flag, which outlives the render.
+            unsafe { (*(user as *const AtomicI32)).store(1, Ordering::Relaxed) };
+        }
+    }
     flag.store(0, Ordering::Relaxed);
     for order in [CLUSTRAY_ORDER_GENERATION, CLUSTRAY_ORDER_CLUSTERED] {
         let mut big = small_render(order);
@@ -965,19 +972,14 @@ fn render_reports_progress_and_stops_when_cancelled() {
         big.height = 128;
         big.spp = 1 << 16;
         big.cancel = flag.as_ptr();
+        big.progress = Some(cancel_on_progress);
+        big.progress_user = &flag as *const AtomicI32 as *mut std::ffi::c_void;
         let mut out = vec![-3f32; (128 * 128 * 4) as usize];
-        let t = std::time::Instant::now();
-        let e = std::thread::scope(|sc| {
-            sc.spawn(|| {
-                std::thread::sleep(std::time::Duration::from_millis(200));
-                flag.store(1, Ordering::Relaxed);
-            });
-            // SAFETY: buffer of the stated length; the flag outlives the call.
-            unsafe { scene.render_into(&big, &mut out) }
-        });
+        // SAFETY: buffer of the stated length; the flag outlives the call.
+        let e = unsafe { scene.render_into(&big, &mut out) };
         assert_eq!(e, CLUSTRAY_ERROR_CANCELLED, "{}", last_message());
+        assert_eq!(flag.load(Ordering::Relaxed), 1, "cancelled after progress");
         assert!(out.iter().all(|&v| v == -3.0));
-        assert!(t.elapsed().as_secs_f64() < 20.0, "{:?}", t.elapsed());
         flag.store(0, Ordering::Relaxed);
     }
 }

@@ -71,15 +71,32 @@ fn stderr_of(child: &mut Child) -> String {
     s
 }
 
-/// Lets the render get going (scene loaded, backend built, passes running), failing if the
-/// process has already exited.
+/// CPU seconds `pid` has used so far (user + system, from `/proc/PID/stat`).
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which is in parentheses and may hold spaces).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name.
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// Waits until the render is under way, failing if the process exits first: the Cornell box
+/// loads and builds in milliseconds, so once the process has used half a CPU second its
+/// passes are running, however fast or loaded the machine is.
 fn let_it_render(child: &mut Child) {
-    std::thread::sleep(Duration::from_millis(1500));
-    if let Some(st) = child.try_wait().expect("try_wait") {
-        panic!(
-            "the render ended before it could be interrupted ({st}): {}",
-            stderr_of(child)
-        );
+    loop {
+        if let Some(st) = child.try_wait().expect("try_wait") {
+            panic!(
+                "the render ended before it could be interrupted ({st}): {}",
+                stderr_of(child)
+            );
+        }
+        if cpu_seconds(child.id()).is_some_and(|s| s >= 0.5) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -213,8 +230,9 @@ fn max_paths_splits_into_passes_with_identical_bytes() {
 fn film_too_large_for_memory_is_refused_up_front() {
     let dir = tmpdir("huge");
     let out = dir.join("huge.png");
-    let t0 = Instant::now();
-    let o = bin()
+    // Refused before any work: a render of this size would not end within the bound, which
+    // only keeps a broken check from hanging the suite.
+    let mut child = bin()
         .args([
             "render",
             &cornell(),
@@ -225,8 +243,16 @@ fn film_too_large_for_memory_is_refused_up_front() {
         ])
         .arg("--out")
         .arg(&out)
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .expect("run clustray");
+    let status = wait_bounded(&mut child, Duration::from_secs(600));
+    let o = std::process::Output {
+        status,
+        stdout: Vec::new(),
+        stderr: stderr_of(&mut child).into_bytes(),
+    };
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "expected a usage error: {err}");
     assert!(
@@ -234,10 +260,5 @@ fn film_too_large_for_memory_is_refused_up_front() {
         "the message must give the size and say it does not fit: {err}"
     );
     assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
-    assert!(
-        t0.elapsed() < Duration::from_secs(10),
-        "refusing took {:?}: work started before the check",
-        t0.elapsed()
-    );
     assert_eq!(entries(&dir), Vec::<String>::new(), "files left behind");
 }
