@@ -112,12 +112,16 @@ fn a_bad_isa_is_a_parameter_error() {
 /// the host renders natively on its own best path.
 #[test]
 fn valgrind_runs_the_avx2_path_and_renders_the_same_image() {
-    if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some()
-        || Command::new("valgrind").arg("--version").output().is_err()
-    {
-        eprintln!("valgrind not run (not installed, or CLUSTRAY_SKIP_VALGRIND set)");
+    // valgrind is part of the set-up (`make deps`): missing, it fails here, as in
+    // tests/capi_cpp.rs; only an explicit CLUSTRAY_SKIP_VALGRIND leaves it out.
+    if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some() {
+        eprintln!("valgrind not run (CLUSTRAY_SKIP_VALGRIND set)");
         return;
     }
+    assert!(
+        Command::new("valgrind").arg("--version").output().is_ok(),
+        "valgrind is not installed (make deps)"
+    );
     let dir = tmpdir("bvh_isa_valgrind");
     let (_, native) = render(&dir, "native", &[], None, "12");
     let (native, native_isa) = native.expect("native render");

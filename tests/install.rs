@@ -1,7 +1,7 @@
 //! `make install` into a temporary DESTDIR, and hosts built against that install alone: the
 //! C++ host `examples/cpp/host.cpp` through `pkg-config` (sysroot = DESTDIR), and the same
 //! host as the CMake project `examples/cpp/` through `find_package(clustray)`
-//! (`CMAKE_PREFIX_PATH` into DESTDIR), both run (and run under valgrind when it is installed); `make uninstall` removes exactly
+//! (`CMAKE_PREFIX_PATH` into DESTDIR), both run (and run under valgrind, which `make deps` installs); `make uninstall` removes exactly
 //! what was installed.
 //!
 //! The library installed is the one this test build made (`SHARED_LIB=`, the cdylib next to
@@ -277,15 +277,16 @@ fn run_host(exe: &Path, args: &[&str], env: &[(&str, &Path)]) -> String {
     run_ok(&mut cmd)
 }
 
-/// `run_host` under valgrind's memcheck, or None when valgrind is not installed (or
-/// `CLUSTRAY_SKIP_VALGRIND` is set). As in tests/capi_cpp.rs, definite leaks and memory
+/// `run_host` under valgrind's memcheck, or None when `CLUSTRAY_SKIP_VALGRIND` is set; a missing
+/// valgrind fails (it is part of the set-up, `make deps`, as in tests/capi_cpp.rs). As in tests/capi_cpp.rs, definite leaks and memory
 /// errors fail; the suppressions are reports from Embree and TBB only. `--fair-sched` keeps the
 /// host's canceller thread from starving behind the render's workers.
 fn run_host_under_valgrind(exe: &Path, args: &[&str], env: &[(&str, &Path)]) -> Option<String> {
-    if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some() || !have("valgrind") {
-        eprintln!("valgrind not run (not installed, or CLUSTRAY_SKIP_VALGRIND set)");
+    if std::env::var_os("CLUSTRAY_SKIP_VALGRIND").is_some() {
+        eprintln!("valgrind not run (CLUSTRAY_SKIP_VALGRIND set)");
         return None;
     }
+    assert!(have("valgrind"), "valgrind is not installed (make deps)");
     let supp = root().join("examples/cpp/valgrind.supp");
     let mut cmd = Command::new("valgrind");
     cmd.args([
