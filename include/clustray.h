@@ -504,7 +504,8 @@ clustray_error clustray_trace_options_init(struct clustray_trace_options *opts);
 // `opts` may be NULL (defaults). Invalid rays (NaN, see `clustray_ray`) report a miss.
 //
 // Errors: `NULL_ARGUMENT`, `INVALID_ARGUMENT` (bad options, not a live scene, `n` above
-// 2^32 - 1). On error `hits` is left unchanged.
+// 2^32 - 1, or a batch whose working memory, about 192 bytes per ray, exceeds the memory
+// available). On error `hits` is left unchanged.
 //
 // # Safety
 // `scene` is NULL or a live scene; `rays` points to `n` readable rays and `hits` to `n`

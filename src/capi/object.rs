@@ -36,7 +36,9 @@ pub struct clustray_device {
 impl Drop for clustray_device {
     fn drop(&mut self) {
         // Best-effort detection of use after release: a stale handle no longer checks out.
-        self.magic = 0;
+        // Volatile: a plain store to memory about to be freed may be optimised away.
+        // SAFETY: `self.magic` is a valid, aligned u64 field of the live object being dropped.
+        unsafe { std::ptr::write_volatile(&mut self.magic, 0) };
     }
 }
 
@@ -70,7 +72,9 @@ impl clustray_scene {
 
 impl Drop for clustray_scene {
     fn drop(&mut self) {
-        self.magic = 0;
+        // As for the device: volatile, so that the store is not optimised away.
+        // SAFETY: `self.magic` is a valid, aligned u64 field of the live object being dropped.
+        unsafe { std::ptr::write_volatile(&mut self.magic, 0) };
     }
 }
 
@@ -134,9 +138,12 @@ pub(crate) unsafe fn clear_out<T>(out: *mut *mut T, name: &'static str) -> Resul
 }
 
 /// Writes a new reference into an out-parameter.
-pub(crate) fn hand_out<T>(out: *mut *mut T, object: T) {
-    // SAFETY: `out` was checked to be non-NULL by the caller and points to writable storage
-    // for one pointer (the documented contract of every `*_new`).
+///
+/// # Safety
+/// `out` is non-NULL (checked by [`clear_out`]) and points to writable storage for one pointer
+/// (the documented contract of every `*_new`).
+pub(crate) unsafe fn hand_out<T>(out: *mut *mut T, object: T) {
+    // SAFETY: the caller's contract above.
     unsafe { *out = Arc::into_raw(Arc::new(object)) as *mut T };
 }
 
@@ -177,14 +184,17 @@ pub unsafe extern "C" fn clustray_device_new(
                     format!("cannot start worker threads: {e}"),
                 )
             })?;
-        hand_out(
-            out_device,
-            clustray_device {
-                magic: DEVICE_MAGIC,
-                backend,
-                pool,
-            },
-        );
+        // SAFETY: `out_device` passed `clear_out` above; the caller's contract.
+        unsafe {
+            hand_out(
+                out_device,
+                clustray_device {
+                    magic: DEVICE_MAGIC,
+                    backend,
+                    pool,
+                },
+            )
+        };
         Ok(())
     })
 }
@@ -269,7 +279,11 @@ fn scene_error(e: SceneError) -> Error {
 }
 
 /// Builds the backend over `scene` on `device`'s threads and hands out a scene handle.
-fn finish_scene(
+///
+/// # Safety
+/// `device_ptr` is the live device `device` borrows from, and `out_scene` passed [`clear_out`]
+/// and points to writable storage for one pointer.
+unsafe fn finish_scene(
     device: &clustray_device,
     device_ptr: *mut clustray_device,
     scene: Scene,
@@ -283,17 +297,20 @@ fn finish_scene(
         Arc::increment_strong_count(device_ptr as *const clustray_device);
         Arc::from_raw(device_ptr as *const clustray_device)
     };
-    hand_out(
-        out_scene,
-        clustray_scene {
-            magic: SCENE_MAGIC,
-            device: device_arc,
-            scene: Arc::new(scene),
-            bounds,
-            backend,
-            sky: None,
-        },
-    );
+    // SAFETY: the caller's contract for `out_scene`.
+    unsafe {
+        hand_out(
+            out_scene,
+            clustray_scene {
+                magic: SCENE_MAGIC,
+                device: device_arc,
+                scene: Arc::new(scene),
+                bounds,
+                backend,
+                sky: None,
+            },
+        )
+    };
     Ok(())
 }
 
@@ -328,7 +345,8 @@ pub unsafe extern "C" fn clustray_scene_new_from_obj(
         let bytes = unsafe { CStr::from_ptr(path) }.to_bytes();
         let path = path_from_bytes(bytes)?;
         let scene = load_obj(&path, &LoadOptions::default()).map_err(scene_error)?;
-        finish_scene(dev, device, scene, out_scene)
+        // SAFETY: `dev` is borrowed from `device`; `out_scene` passed `clear_out`.
+        unsafe { finish_scene(dev, device, scene, out_scene) }
     })
 }
 
@@ -454,7 +472,8 @@ pub unsafe extern "C" fn clustray_scene_new_from_arrays(
         // SAFETY: as above for `3 * ntris` indices.
         let idx = unsafe { std::slice::from_raw_parts(indices, nidx) };
         let scene = scene_from_arrays(pos, idx)?;
-        finish_scene(dev, device, scene, out_scene)
+        // SAFETY: `dev` is borrowed from `device`; `out_scene` passed `clear_out`.
+        unsafe { finish_scene(dev, device, scene, out_scene) }
     })
 }
 

@@ -114,7 +114,8 @@ pub unsafe extern "C" fn clustray_scene_new_with_sky(
         }
         // SAFETY: non-NULL and readable by the caller's contract; its `envmap` likewise.
         let built = unsafe { sky_from(&*sky) }?;
-        hand_out(out_scene, s.with_sky(built));
+        // SAFETY: `out_scene` passed `clear_out` above; the caller's contract.
+        unsafe { hand_out(out_scene, s.with_sky(built)) };
         Ok(())
     })
 }

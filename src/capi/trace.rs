@@ -153,11 +153,27 @@ fn slots_of(order: &StreamOrder<Ray>) -> Vec<u32> {
     inv
 }
 
-/// Checks a batch size: ray ids are 32-bit.
-fn check_len(n: usize) -> Result<(), Error> {
+/// Working memory per ray of a batch besides the caller's arrays: its record (48 bytes), the
+/// order's slot (48), key (4) and sort pair (8), the traced stream record (up to 80) and the
+/// caller-to-slot map (4).
+const BATCH_BYTES_PER_RAY: u64 = 48 + 48 + 4 + 8 + 80 + 4;
+
+/// Checks a batch size: ray ids are 32-bit, and the batch's working memory must fit in the
+/// memory `available` (bytes; `None` where unknown), so that a huge `n` is an error rather
+/// than an allocation failure that aborts the host.
+fn check_len(n: usize, available: Option<u64>) -> Result<(), Error> {
     if n > u32::MAX as usize {
         return Err(Error::invalid(format!(
             "n = {n} rays is too many for one call (at most 2^32 - 1)"
+        )));
+    }
+    let need = n as u64 * BATCH_BYTES_PER_RAY;
+    if let Some(avail) = available.filter(|&a| need > a) {
+        return Err(Error::invalid(format!(
+            "n = {n} rays need {} of working memory, more than the {} available: trace them in \
+             smaller batches",
+            crate::memory::gib(need),
+            crate::memory::gib(avail)
         )));
     }
     Ok(())
@@ -184,7 +200,7 @@ where
     o.order = o
         .order
         .resolve(scene.scene.mesh.triangle_count(), rays.len());
-    check_len(rays.len())?;
+    check_len(rays.len(), crate::memory::mem_available())?;
     if rays.is_empty() {
         return Ok(());
     }
@@ -358,7 +374,8 @@ pub unsafe extern "C" fn clustray_trace_options_init(
 /// `opts` may be NULL (defaults). Invalid rays (NaN, see `clustray_ray`) report a miss.
 ///
 /// Errors: `NULL_ARGUMENT`, `INVALID_ARGUMENT` (bad options, not a live scene, `n` above
-/// 2^32 - 1). On error `hits` is left unchanged.
+/// 2^32 - 1, or a batch whose working memory, about 192 bytes per ray, exceeds the memory
+/// available). On error `hits` is left unchanged.
 ///
 /// # Safety
 /// `scene` is NULL or a live scene; `rays` points to `n` readable rays and `hits` to `n`
@@ -397,6 +414,19 @@ pub unsafe extern "C" fn clustray_occluded(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_batch_whose_working_memory_does_not_fit_is_an_error_not_an_abort() {
+        // 2^30 rays need at least their 48-byte records and 48-byte slots: 96 GiB > 64 GiB.
+        let e = check_len(1 << 30, Some(64 << 30)).unwrap_err();
+        assert_eq!(e.code, crate::capi::CLUSTRAY_ERROR_INVALID_ARGUMENT);
+        assert!(e.message.contains("smaller batches"), "{}", e.message);
+        assert!(e.message.contains("64.0 GiB available"), "{}", e.message);
+        assert!(check_len(1 << 20, Some(64 << 30)).is_ok());
+        // Unknown memory: only the id limit applies.
+        assert!(check_len(1 << 30, None).is_ok());
+        assert!(check_len(u32::MAX as usize + 1, None).is_err());
+    }
 
     /// Knobs left at 0 take the device's shape, given ones replace it, and the derived-grid
     /// value reaches the grid as 0 (derived) on either device.
