@@ -11,8 +11,9 @@
 # while it is complete (a marker file written last); a missing or half-made one is made again.
 # The root holds only the base system, make, git and python3 (for scripts/embree_modes.sh): the
 # project's packages are installed by the README's commands themselves (`make render` and
-# `make test` run `make deps`), which is what this checks. Each run clones HEAD afresh into the root; ../shared (the scenes) is bind-mounted
-# read-only beside the clone, as on a developer's machine. The build's target directory is kept
+# `make test` run `make deps`), which is what this checks. Each run clones HEAD afresh into the
+# root; ../shared (the scenes) is bind-mounted read-only beside the clone, as on a developer's
+# machine. The build's target directory is kept
 # in the root between runs (CLUSTRAY_DEBIAN13_FRESH=1 removes it first).
 set -euo pipefail
 
