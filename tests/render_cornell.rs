@@ -327,3 +327,61 @@ fn the_key_sort_is_told_the_key_bits_of_the_builder_that_made_the_keys() {
     }
     assert!(checked >= 4, "{checked} depths checked");
 }
+
+/// A backend that traces each stream with rayon inside (as a user's backend may): while it
+/// waits, its thread runs other cluster tasks of the same render.
+struct ParallelInside(clustray::backend::embree::EmbreeBackend);
+
+impl clustray::backend::Backend for ParallelInside {
+    fn name(&self) -> &'static str {
+        "parallel-inside"
+    }
+
+    fn intersect(&self, rays: &mut [clustray::ray::RayHit], kind: clustray::backend::StreamKind) {
+        use rayon::prelude::*;
+        // Halves traced by different workers: the caller waits for the half stolen from it.
+        let (a, b) = rays.split_at_mut(rays.len() / 2);
+        rayon::join(
+            || a.par_chunks_mut(1).for_each(|c| self.0.intersect(c, kind)),
+            || b.par_chunks_mut(1).for_each(|c| self.0.intersect(c, kind)),
+        );
+    }
+
+    fn occluded(&self, rays: &mut [clustray::ray::Ray], kind: clustray::backend::StreamKind) {
+        use rayon::prelude::*;
+        let (a, b) = rays.split_at_mut(rays.len() / 2);
+        rayon::join(
+            || a.par_chunks_mut(1).for_each(|c| self.0.occluded(c, kind)),
+            || b.par_chunks_mut(1).for_each(|c| self.0.occluded(c, kind)),
+        );
+    }
+}
+
+#[test]
+fn a_backend_using_rayon_inside_its_trace_renders_the_same_image() {
+    let scene = common::cornell();
+    let plain = common::embree(&scene, EmbreeMode::Single);
+    let inside = ParallelInside(common::embree(&scene, EmbreeMode::Single));
+    // More workers than cores, so that workers wait inside the backend's own parallel loop.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    for order in [Order::Clustered, Order::Generation] {
+        let s = RenderSettings {
+            width: 96,
+            height: 96,
+            ..settings(order)
+        };
+        let want = render(&scene, &plain, &s, &mut Control::default())
+            .unwrap()
+            .0;
+        // Whether a worker runs another task while it waits is up to the scheduler: several
+        // renders make it all but certain (a nested borrow of the scratch panicked 1 in 3
+        // renders before `with_scratch`).
+        for _ in 0..4 {
+            let got = pool.install(|| render(&scene, &inside, &s, &mut Control::default()));
+            assert!(got.unwrap().0.beauty == want.beauty, "{order:?}");
+        }
+    }
+}

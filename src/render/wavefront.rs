@@ -213,6 +213,23 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
+/// Runs `f` on this thread's scratch, taken out of its slot for the call rather than borrowed
+/// across it: a backend that uses rayon inside its trace lets this thread run another cluster
+/// task meanwhile, which then finds the slot empty and works in a scratch of its own instead of
+/// failing to borrow it.
+fn with_scratch<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
+    let mut sc = SCRATCH
+        .with(|c| c.try_borrow_mut().map(|mut s| std::mem::take(&mut *s)))
+        .unwrap_or_default();
+    let r = f(&mut sc);
+    SCRATCH.with(|c| {
+        if let Ok(mut s) = c.try_borrow_mut() {
+            *s = sc;
+        }
+    });
+    r
+}
+
 struct PassCtx<'a> {
     /// Smallest number of cluster tasks a worker takes at once: all of them for a pixel-order
     /// batch (one task already runs it; splitting would only add synchronisation).
@@ -302,7 +319,7 @@ impl PassCtx<'_> {
                 .into_par_iter()
                 .with_min_len(self.min_tasks)
                 .map(|(c, next, next_keys, shadows, shadow_keys)| {
-                    SCRATCH.with_borrow_mut(|sc| {
+                    with_scratch(|sc| {
                         let t0 = Instant::now();
                         sc.states.clear();
                         sc.records.clear();
@@ -414,7 +431,7 @@ impl PassCtx<'_> {
                 .clusters()
                 .par_iter()
                 .map(|c| {
-                    SCRATCH.with_borrow_mut(|sc| {
+                    with_scratch(|sc| {
                         let t0 = Instant::now();
                         let rays = order.cluster(c).iter().map(|&r| ShadowRay::from(r));
                         let t = self.shadow_unit(rays, &mut sc.shadow_records);
