@@ -91,7 +91,9 @@ typedef uint32_t clustray_ray_kind;
 typedef uint32_t clustray_order;
 
 // A render's progress callback: `fraction` of the samples done (0 to 1, never decreasing),
-// and the `progress_user` pointer of the options.
+// and the `progress_user` pointer of the options. It must return normally: a C++ exception (or
+// `longjmp`) leaving it unwinds through the library's frames, which is undefined behaviour, so
+// a C++ host catches everything inside its callback (and may set the cancel flag there).
 typedef void (*clustray_progress_fn)(float fraction, void *user);
 
 // Options of `clustray_render`; initialise with `clustray_render_options_init`.

@@ -24,7 +24,9 @@ pub const CLUSTRAY_ORDER_RANDOM: clustray_order = 2;
 pub const CLUSTRAY_ORDER_CLUSTERED: clustray_order = 3;
 
 /// A render's progress callback: `fraction` of the samples done (0 to 1, never decreasing),
-/// and the `progress_user` pointer of the options.
+/// and the `progress_user` pointer of the options. It must return normally: a C++ exception (or
+/// `longjmp`) leaving it unwinds through the library's frames, which is undefined behaviour, so
+/// a C++ host catches everything inside its callback (and may set the cancel flag there).
 pub type clustray_progress_fn = Option<unsafe extern "C" fn(fraction: f32, user: *mut c_void)>;
 
 /// Primitive id of a hit record that hit nothing (`UINT32_MAX`).
