@@ -21,8 +21,9 @@ repo="$(cd "$(dirname "$0")/.." && pwd)"
 root="${CLUSTRAY_DEBIAN13_ROOT:-/var/cache/clustray/debian13}"
 mirror="${CLUSTRAY_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
 marker="$root/.clustray-root-complete"
-rustup_home="${RUSTUP_HOME:-$HOME/.rustup}"
-cargo_home="${CARGO_HOME:-$HOME/.cargo}"
+home="${HOME:-$(getent passwd "$(id -u)" | cut -d: -f6)}"
+rustup_home="${RUSTUP_HOME:-$home/.rustup}"
+cargo_home="${CARGO_HOME:-$home/.cargo}"
 
 mode=readme
 if [ "${1:-}" = "--shell" ]; then
