@@ -429,6 +429,9 @@ pub struct RankStats {
     pub stats: RenderStats,
 }
 
+/// Floats per depth in [`RankStats::to_floats`]: the fields of a [`DepthStats`].
+const DEPTH_FLOATS: usize = 9;
+
 impl RankStats {
     /// Adds one unit's render.
     pub fn add(&mut self, pixels: usize, s: &RenderStats) {
@@ -447,7 +450,8 @@ impl RankStats {
         }
     }
 
-    /// As floats for sending (counters are exact up to 2^53).
+    /// As floats for sending (counters are exact up to 2^53): seven for the rank, then
+    /// [`DEPTH_FLOATS`] per depth.
     pub fn to_floats(&self) -> Vec<f64> {
         let t = &self.stats;
         let mut v = vec![
@@ -465,6 +469,8 @@ impl RankStats {
                 shadow_rays,
                 clusters,
                 max_cluster,
+                largest_bucket,
+                buckets_used,
                 order_s,
                 trace_s,
                 shade_s,
@@ -474,6 +480,8 @@ impl RankStats {
                 *shadow_rays as f64,
                 *clusters as f64,
                 *max_cluster as f64,
+                *largest_bucket as f64,
+                *buckets_used as f64,
                 *order_s,
                 *trace_s,
                 *shade_s,
@@ -488,20 +496,22 @@ impl RankStats {
         let head = v.get(..7).ok_or_else(bad)?;
         let depths = head[6] as usize;
         let rest = v.get(7..).ok_or_else(bad)?;
-        if rest.len() != depths * 7 {
+        if rest.len() != depths * DEPTH_FLOATS {
             return Err(bad());
         }
         let stats = RenderStats {
             depths: rest
-                .chunks_exact(7)
+                .chunks_exact(DEPTH_FLOATS)
                 .map(|d| DepthStats {
                     rays: d[0] as u64,
                     shadow_rays: d[1] as u64,
                     clusters: d[2] as u64,
                     max_cluster: d[3] as u64,
-                    order_s: d[4],
-                    trace_s: d[5],
-                    shade_s: d[6],
+                    largest_bucket: d[4] as u64,
+                    buckets_used: d[5] as u64,
+                    order_s: d[6],
+                    trace_s: d[7],
+                    shade_s: d[8],
                 })
                 .collect(),
             passes: head[3] as usize,
@@ -602,6 +612,8 @@ mod tests {
                     shadow_rays: 7,
                     clusters: 3,
                     max_cluster: 50,
+                    largest_bucket: 40,
+                    buckets_used: 9,
                     order_s: 0.25,
                     trace_s: 0.5,
                     shade_s: 0.125,
