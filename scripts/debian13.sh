@@ -124,7 +124,7 @@ case "$mode" in
   readme)
     say "$(. "$root/etc/os-release" && echo "$PRETTY_NAME"), clone of $(git -C "$repo" rev-parse --short HEAD)"
     start=$(date +%s)
-    in_root "make render && ./target/release/clustray --version 2>/dev/null || /build/target/release/clustray --version"
+    in_root "make render && /build/target/release/clustray --version"
     say "make render passed ($(($(date +%s) - start)) s)"
     start=$(date +%s)
     in_root "make test"
