@@ -213,21 +213,14 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
-/// Runs `f` on this thread's scratch, taken out of its slot for the call rather than borrowed
-/// across it: a backend that uses rayon inside its trace lets this thread run another cluster
-/// task meanwhile, which then finds the slot empty and works in a scratch of its own instead of
-/// failing to borrow it.
+/// Runs `f` on this thread's scratch. A backend that uses rayon inside its trace lets this
+/// thread run another cluster task while the scratch is borrowed; that nested task gets a fresh
+/// scratch of its own instead of failing to borrow it (the common case borrows, as before).
 fn with_scratch<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
-    let mut sc = SCRATCH
-        .with(|c| c.try_borrow_mut().map(|mut s| std::mem::take(&mut *s)))
-        .unwrap_or_default();
-    let r = f(&mut sc);
-    SCRATCH.with(|c| {
-        if let Ok(mut s) = c.try_borrow_mut() {
-            *s = sc;
-        }
-    });
-    r
+    SCRATCH.with(|c| match c.try_borrow_mut() {
+        Ok(mut sc) => f(&mut sc),
+        Err(_) => f(&mut Scratch::default()),
+    })
 }
 
 struct PassCtx<'a> {
