@@ -88,10 +88,15 @@ fn mpirun(np: usize, args: &[String], envs: &[(&str, &str)]) -> Output {
         }
         std::thread::sleep(Duration::from_millis(20));
     };
+    // Debian 13's mpirun (OpenMPI 5, PRRTE) writes one NUL byte of its own to stderr when a
+    // rank aborts; measured with the ranks' stderr sent to files, which held none. It lands
+    // anywhere, the start of a rank's line included, so it is dropped here.
+    let mut stderr = err.join().unwrap_or_default();
+    stderr.retain(|&b| b != 0);
     Output {
         status,
         stdout: out.join().unwrap_or_default(),
-        stderr: err.join().unwrap_or_default(),
+        stderr,
     }
 }
 
