@@ -327,6 +327,8 @@ clustray_error clustray_scene_release(struct clustray_scene *scene);
 
 // Loads a Wavefront OBJ (with its MTL materials and the optional `.toml` sidecar beside it,
 // which sets the default camera) and builds the device's acceleration structure over it.
+// The file is read as OBJ whatever its name; [`clustray_scene_new_from_file`] also reads
+// glTF.
 //
 // `path` is a NUL-terminated file name (bytes passed to the OS as they are). On success
 // `*out_scene` holds a new reference; on failure it is set to NULL.
@@ -341,6 +343,19 @@ clustray_error clustray_scene_release(struct clustray_scene *scene);
 clustray_error clustray_scene_new_from_obj(struct clustray_device *device,
                                            const char *path,
                                            struct clustray_scene **out_scene);
+
+// Loads a scene file of any format clustray reads, as `clustray render` does: glTF 2.0
+// (`.gltf`, `.glb`; its first camera is the default camera) or else Wavefront OBJ, with the
+// optional `.toml` sidecar beside it, and builds the device's acceleration structure over it.
+//
+// Arguments, results and errors as [`clustray_scene_new_from_obj`]'s (`SCENE_LOAD` also for
+// malformed glTF, or a glTF that requires an extension clustray does not read).
+//
+// # Safety
+// As [`clustray_scene_new_from_obj`].
+clustray_error clustray_scene_new_from_file(struct clustray_device *device,
+                                            const char *path,
+                                            struct clustray_scene **out_scene);
 
 // Creates a scene from caller-owned arrays, which are **copied**: the caller may free or
 // change them as soon as this returns.

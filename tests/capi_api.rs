@@ -1249,3 +1249,40 @@ fn render_shows_the_scenes_textures_and_cut_outs() {
         );
     }
 }
+
+#[test]
+fn scene_new_from_file_reads_gltf_as_the_obj_and_from_obj_reads_only_obj() {
+    use common::gltf_write::{write_scene, Form};
+    let obj = common::cornell();
+    let dir = std::env::temp_dir().join(format!("clustray-capi-gltf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let glb = dir.join("box.glb");
+    write_scene(&obj, &glb, Form::Glb);
+    let dev = Device::new(CLUSTRAY_BACKEND_EMBREE, 1);
+    let load = |path: &Path,
+                f: unsafe extern "C" fn(
+        *mut clustray_device,
+        *const std::ffi::c_char,
+        *mut *mut clustray_scene,
+    ) -> clustray_error| {
+        let p = CString::new(path.to_str().unwrap()).unwrap();
+        let mut s = null_mut();
+        // SAFETY: live device, NUL-terminated path, valid out-pointer.
+        let code = unsafe { f(dev.0, p.as_ptr(), &mut s) };
+        (code, Scene(s))
+    };
+    let (code, from_gltf) = load(&glb, clustray_scene_new_from_file);
+    ok(code);
+    let (code, from_obj) = load(&cornell_path(), clustray_scene_new_from_file);
+    ok(code);
+    let rays = box_rays(5_000, 3);
+    assert!(same_hits(
+        &from_gltf.trace(&rays, CLUSTRAY_ORDER_CLUSTERED),
+        &from_obj.trace(&rays, CLUSTRAY_ORDER_CLUSTERED)
+    ));
+    let (code, none) = load(&glb, clustray_scene_new_from_obj);
+    assert_eq!(code, CLUSTRAY_ERROR_SCENE_LOAD, "{}", last_message());
+    assert!(none.0.is_null());
+    std::mem::forget(none);
+    let _ = std::fs::remove_dir_all(&dir);
+}

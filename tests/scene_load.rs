@@ -796,8 +796,8 @@ fn warning_text_is_file_line_and_message() {
     assert_eq!(
         s.warnings[0].to_string(),
         format!(
-            "{}: no light: no emissive triangle (Ke > 0, non-zero area) and a black sky (no \
-             environment, envmap or sun); the image will be black",
+            "{}: no light: no emissive triangle (non-zero emission and area) and a black sky \
+             (no environment, envmap or sun); the image will be black",
             bad("no_light.obj").display()
         )
     );

@@ -145,6 +145,7 @@ pub fn run(data: &[u8], dir: &Path) {
             lenient,
             max_triangles: Some(1 << 20),
             sky: None,
+            camera: None,
         };
         match load_obj(&obj_path, &opts) {
             Ok(scene) => check_scene(&scene),

@@ -42,8 +42,8 @@ pub use error::*;
 pub use object::{
     clustray_device, clustray_device_new, clustray_device_release, clustray_device_retain,
     clustray_scene, clustray_scene_bounds, clustray_scene_camera, clustray_scene_new_from_arrays,
-    clustray_scene_new_from_obj, clustray_scene_release, clustray_scene_retain,
-    clustray_scene_triangle_count,
+    clustray_scene_new_from_file, clustray_scene_new_from_obj, clustray_scene_release,
+    clustray_scene_retain, clustray_scene_triangle_count,
 };
 pub use record::{
     clustray_ray_kind, clustray_record_rays, CLUSTRAY_RAYS_BOUNCE, CLUSTRAY_RAYS_CAMERA,

@@ -12,7 +12,8 @@ use super::error::{
 use super::types::clustray_backend;
 use crate::backend::Backend;
 use crate::scene::{
-    load_obj, Aabb, CameraDesc, LoadOptions, Material, Mesh, Scene, SceneError, SidecarError,
+    load_obj, load_scene, Aabb, CameraDesc, LoadOptions, Material, Mesh, Scene, SceneError,
+    SidecarError,
 };
 use glam::Vec3;
 use std::ffi::{c_char, CStr};
@@ -316,6 +317,8 @@ unsafe fn finish_scene(
 
 /// Loads a Wavefront OBJ (with its MTL materials and the optional `.toml` sidecar beside it,
 /// which sets the default camera) and builds the device's acceleration structure over it.
+/// The file is read as OBJ whatever its name; [`clustray_scene_new_from_file`] also reads
+/// glTF.
 ///
 /// `path` is a NUL-terminated file name (bytes passed to the OS as they are). On success
 /// `*out_scene` holds a new reference; on failure it is set to NULL.
@@ -333,6 +336,39 @@ pub unsafe extern "C" fn clustray_scene_new_from_obj(
     path: *const c_char,
     out_scene: *mut *mut clustray_scene,
 ) -> clustray_error {
+    // SAFETY: the caller's contract, passed on.
+    unsafe { scene_from_path(device, path, out_scene, load_obj) }
+}
+
+/// Loads a scene file of any format clustray reads, as `clustray render` does: glTF 2.0
+/// (`.gltf`, `.glb`; its first camera is the default camera) or else Wavefront OBJ, with the
+/// optional `.toml` sidecar beside it, and builds the device's acceleration structure over it.
+///
+/// Arguments, results and errors as [`clustray_scene_new_from_obj`]'s (`SCENE_LOAD` also for
+/// malformed glTF, or a glTF that requires an extension clustray does not read).
+///
+/// # Safety
+/// As [`clustray_scene_new_from_obj`].
+#[no_mangle]
+pub unsafe extern "C" fn clustray_scene_new_from_file(
+    device: *mut clustray_device,
+    path: *const c_char,
+    out_scene: *mut *mut clustray_scene,
+) -> clustray_error {
+    // SAFETY: the caller's contract, passed on.
+    unsafe { scene_from_path(device, path, out_scene, load_scene) }
+}
+
+/// The body of the `clustray_scene_new_from_*` functions, loading with `load`.
+///
+/// # Safety
+/// As [`clustray_scene_new_from_obj`].
+unsafe fn scene_from_path(
+    device: *mut clustray_device,
+    path: *const c_char,
+    out_scene: *mut *mut clustray_scene,
+    load: fn(&std::path::Path, &LoadOptions) -> Result<Scene, SceneError>,
+) -> clustray_error {
     guard(|| {
         // SAFETY: the caller's contract for `out_scene`.
         unsafe { clear_out(out_scene, "out_scene") }?;
@@ -344,7 +380,7 @@ pub unsafe extern "C" fn clustray_scene_new_from_obj(
         // SAFETY: non-NULL and NUL-terminated by the caller's contract.
         let bytes = unsafe { CStr::from_ptr(path) }.to_bytes();
         let path = path_from_bytes(bytes)?;
-        let scene = load_obj(&path, &LoadOptions::default()).map_err(scene_error)?;
+        let scene = load(&path, &LoadOptions::default()).map_err(scene_error)?;
         // SAFETY: `dev` is borrowed from `device`; `out_scene` passed `clear_out`.
         unsafe { finish_scene(dev, device, scene, out_scene) }
     })

@@ -13,7 +13,7 @@ use clustray::bench::{
 use clustray::cluster::{ClusterParams, Order};
 use clustray::embree::Device;
 use clustray::rayfile;
-use clustray::scene::{load_obj, LoadOptions, Sidecar};
+use clustray::scene::{load_scene, LoadOptions, Sidecar};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -588,7 +588,7 @@ fn bench_render(
 /// with the image aspect ratio of the sidecar used.
 fn load_bench_scene(a: &BenchArgs, path: &Path) -> Result<(clustray::scene::Scene, f32), CliError> {
     let mut scene =
-        load_obj(path, &LoadOptions::default()).map_err(|e| CliError::failed(e.to_string()))?;
+        load_scene(path, &LoadOptions::default()).map_err(|e| CliError::failed(e.to_string()))?;
     for w in &scene.warnings {
         if !a.quiet {
             eprintln!("clustray: warning: {w}");

@@ -9,7 +9,7 @@ use clustray::backend::{BackendChoice, BuildQuality, Built};
 use clustray::cluster::{ClusterParams, Order};
 use clustray::image_io::PngLook;
 use clustray::render::{Control, RenderSettings, RenderStats};
-use clustray::scene::{load_obj, LoadOptions, Sidecar};
+use clustray::scene::{load_scene, LoadOptions, Sidecar};
 use clustray::sky::SkySpec;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -225,11 +225,12 @@ fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
         .sky
         .build()
         .map_err(|e| CliError::failed(e.to_string()))?;
-    let mut scene = load_obj(
+    let mut scene = load_scene(
         &a.scene,
         &LoadOptions {
             lenient: a.lenient,
             sky: Some(sky),
+            camera: a.scene_flags.camera.clone(),
             ..LoadOptions::default()
         },
     )

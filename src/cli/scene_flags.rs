@@ -13,6 +13,10 @@ use std::path::PathBuf;
 /// Camera, sky and picture flags of `clustray render`.
 #[derive(Args, Debug, Default)]
 pub struct SceneFlags {
+    /// The glTF file's camera to render through, by name or index (default: its first
+    /// camera; the `--camera-*` flags and the sidecar's keys still apply over it).
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub camera: Option<String>,
     /// Camera position X,Y,Z (overrides the sidecar's camera.position).
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub camera_position: Option<String>,

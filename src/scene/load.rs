@@ -54,6 +54,9 @@ pub struct LoadOptions {
     /// The sky to use instead of the one the sidecar describes (the CLI builds it from the
     /// sidecar and its flags). `None`: built from the sidecar (black without one).
     pub sky: Option<Sky>,
+    /// The camera of the file to use, by name or index (glTF; `render --camera`). `None`: the
+    /// file's first camera. A file without cameras (OBJ) refuses a name.
+    pub camera: Option<String>,
 }
 
 /// Why a scene could not be loaded. Every message begins with the file's path, followed by
@@ -100,6 +103,15 @@ pub enum SceneError {
     /// The sidecar is malformed.
     #[error(transparent)]
     Sidecar(#[from] SidecarError),
+    /// A glTF file is malformed or uses what clustray cannot render (the message says what,
+    /// and where: mesh, primitive, material, camera).
+    #[error("{path}: {message}")]
+    Gltf {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, and where in the file.
+        message: String,
+    },
     /// The sky the sidecar describes cannot be built (e.g. its envmap cannot be read).
     #[error("{sidecar}: {source}")]
     Sky {
@@ -224,7 +236,7 @@ fn load_mtllibs(
 const MAX_TEXTURE_BYTES: u64 = 1 << 30;
 
 /// Decodes one texture file: only regular files of at most [`MAX_TEXTURE_BYTES`].
-fn open_texture(path: &Path) -> Result<Texture, String> {
+pub(super) fn open_texture(path: &Path) -> Result<Texture, String> {
     let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
     if !meta.is_file() {
         return Err("not a regular file".to_string());
@@ -424,9 +436,26 @@ fn has_emitter(scene: &Scene) -> bool {
         .any(|t| emits[m.material_ids[t] as usize] && m.triangle_area(t) > 0.0)
 }
 
+/// Loads a scene file of any format clustray reads: glTF 2.0 (`.gltf`, `.glb`, or a binary
+/// glTF header; [`super::gltf`]) or else Wavefront OBJ ([`load_obj`]).
+pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
+    if super::gltf::is_gltf(path) {
+        super::gltf::load_gltf(path, opts)
+    } else {
+        load_obj(path, opts)
+    }
+}
+
 /// Loads an OBJ (and its MTL, textures and optional sidecar) into a [`Scene`]; see the module
 /// docs for what is an error and what a warning. Warnings go to [`Scene::warnings`].
 pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
+    if let Some(c) = &opts.camera {
+        return Err(SceneError::Parse(ParseError {
+            path: path.to_path_buf(),
+            line: None,
+            message: format!("camera '{c}' asked for, but an OBJ file has no cameras"),
+        }));
+    }
     let io = |source| SceneError::Io {
         path: path.to_path_buf(),
         source,
@@ -543,8 +572,21 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             reason,
         });
     }
-    let bounds = mesh.bounds();
-    let mut camera = CameraDesc::framing(&bounds);
+    finish_scene(path, mesh, mats, None, warnings, opts)
+}
+
+/// The steps every scene format ends with, so that one rule holds for all: the camera (the
+/// file's own, else one framing the bounds) with the sidecar's keys over it, the sky (the
+/// caller's, else the sidecar's), and the no-light warning.
+pub(super) fn finish_scene(
+    path: &Path,
+    mesh: super::Mesh,
+    materials: Vec<Material>,
+    file_camera: Option<CameraDesc>,
+    warnings: Vec<Warning>,
+    opts: &LoadOptions,
+) -> Result<Scene, SceneError> {
+    let mut camera = file_camera.unwrap_or_else(|| CameraDesc::framing(&mesh.bounds()));
     let mut sky = opts.sky.clone();
     if !opts.ignore_sidecar {
         let sidecar_path = Sidecar::path_for(path);
@@ -578,7 +620,7 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     }
     let mut scene = Scene {
         mesh,
-        materials: mats,
+        materials,
         camera,
         sky: sky.unwrap_or_default(),
         warnings,
@@ -588,7 +630,7 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             WarningKind::NoLight,
             path,
             None,
-            "no light: no emissive triangle (Ke > 0, non-zero area) and a black sky (no environment, envmap or sun); the image will be black",
+            "no light: no emissive triangle (non-zero emission and area) and a black sky (no environment, envmap or sun); the image will be black",
         ));
     }
     Ok(scene)

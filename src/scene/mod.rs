@@ -1,9 +1,11 @@
 //! The scene as every backend and the renderer see it: one indexed triangle mesh with a material
-//! per triangle, the emissive triangles, a camera and the sky (background and sun).
+//! per triangle, the emissive triangles, a camera and the sky (background and sun), loaded from
+//! Wavefront OBJ/MTL or glTF 2.0 ([`load_scene`]).
 
 pub mod alpha;
 mod camera;
 pub mod generate;
+pub mod gltf;
 mod load;
 mod material;
 mod mesh;
@@ -16,7 +18,7 @@ mod warning;
 
 pub use alpha::AlphaMask;
 pub use camera::CameraDesc;
-pub use load::{load_obj, LoadOptions, SceneError};
+pub use load::{load_obj, load_scene, LoadOptions, SceneError};
 pub use material::{Material, MaterialKind};
 pub use mesh::{Aabb, Mesh};
 pub use parse_error::ParseError;

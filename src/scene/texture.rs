@@ -82,6 +82,9 @@ pub struct MapOptions {
     pub bump_multiplier: f32,
     /// `-imfchan`: the channel of a scalar map (`None`: the map's default).
     pub channel: Option<Channel>,
+    /// Multiplies the linear RGBA looked up (glTF's `baseColorFactor` beside its texture; MTL
+    /// has no such option: one).
+    pub factor: Vec4,
 }
 
 impl Default for MapOptions {
@@ -92,6 +95,7 @@ impl Default for MapOptions {
             clamp: false,
             bump_multiplier: 1.0,
             channel: None,
+            factor: Vec4::ONE,
         }
     }
 }
@@ -438,6 +442,7 @@ impl TextureMap {
     pub fn sample(&self, uv: Vec2) -> Vec4 {
         self.texture
             .sample(self.transform(uv), self.color_space, self.options.clamp)
+            * self.options.factor
     }
 
     /// The scalar channel at `uv` (alpha and bump maps).

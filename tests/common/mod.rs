@@ -6,6 +6,7 @@ use clustray::embree::Device;
 use clustray::scene::{load_obj, LoadOptions, Scene};
 use std::path::{Path, PathBuf};
 
+pub mod gltf_write;
 pub mod reference;
 pub mod unzip;
 

@@ -95,8 +95,20 @@ pub fn put(w: &mut Writer, materials: &[Material]) -> Result<(), String> {
                 clamp,
                 bump_multiplier,
                 channel: option_channel,
+                factor,
             } = options;
-            for x in [scale.x, scale.y, offset.x, offset.y, *bump_multiplier] {
+            let f = factor.to_array();
+            for x in [
+                scale.x,
+                scale.y,
+                offset.x,
+                offset.y,
+                *bump_multiplier,
+                f[0],
+                f[1],
+                f[2],
+                f[3],
+            ] {
                 w.f32(x);
             }
             w.u8(u8::from(*clamp));
@@ -137,6 +149,7 @@ pub fn get(r: &mut Reader, materials: &mut [Material]) -> Result<(), String> {
                 .ok_or("bad texture index from rank 0")?;
             let [sx, sy, ox, oy, bump_multiplier] =
                 [r.f32()?, r.f32()?, r.f32()?, r.f32()?, r.f32()?];
+            let factor = glam::Vec4::new(r.f32()?, r.f32()?, r.f32()?, r.f32()?);
             let clamp = r.u8()? != 0;
             let option_channel = match r.u8()? {
                 255 => None,
@@ -155,6 +168,7 @@ pub fn get(r: &mut Reader, materials: &mut [Material]) -> Result<(), String> {
                     clamp,
                     bump_multiplier,
                     channel: option_channel,
+                    factor,
                 },
                 color_space,
                 channel: channel_of(r.u8()?)?,

@@ -1,0 +1,427 @@
+//! glTF 2.0 loading: checked against the OBJ loader on the same geometry (written back as glTF
+//! in each of the three forms), against closed-form transforms and cameras, and on bad files.
+
+#[path = "cli_support/mod.rs"]
+mod cli_support;
+mod common;
+
+use cli_support::{clustray, tmpdir};
+use clustray::backend::embree::EmbreeMode;
+use clustray::cluster::Order;
+use clustray::render::{render, Control, RenderSettings};
+use clustray::scene::{
+    load_obj, load_scene, LoadOptions, MaterialKind, Scene, SceneError, WarningKind,
+};
+use common::gltf_write::{write, write_scene, Bin, Form};
+use glam::Vec3;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+fn load(path: &Path) -> Result<Scene, SceneError> {
+    load_scene(path, &LoadOptions::default())
+}
+
+fn image_of(scene: &Scene) -> Vec<Vec3> {
+    let be = common::embree(scene, EmbreeMode::Auto);
+    let s = RenderSettings {
+        width: 40,
+        height: 40,
+        spp: 4,
+        max_depth: 4,
+        order: Order::Clustered,
+        ..Default::default()
+    };
+    render(scene, &be, &s, &mut Control::default())
+        .expect("render")
+        .0
+        .beauty_mean()
+}
+
+/// The bundled OBJ scene `name` and the same written as glTF in `form`, loaded back, with the
+/// OBJ's camera and sky (the glTF has neither).
+fn obj_and_gltf(name: &str, form: Form) -> (Scene, Scene) {
+    let obj = load_obj(
+        &common::root().join(format!("scenes/{name}.obj")),
+        &LoadOptions::default(),
+    )
+    .expect("bundled scene");
+    let dir = tmpdir(&format!("gltf_{name}_{form:?}"));
+    let ext = if form == Form::Glb { "glb" } else { "gltf" };
+    let path = dir.join(format!("{name}.{ext}"));
+    write_scene(&obj, &path, form);
+    let mut g = load(&path).unwrap_or_else(|e| panic!("{e}"));
+    g.camera = obj.camera;
+    g.sky = obj.sky.clone();
+    (obj, g)
+}
+
+#[test]
+fn the_cornell_box_as_gltf_in_every_form_renders_the_objs_image_bit_for_bit() {
+    for form in [Form::External, Form::DataUri, Form::Glb] {
+        let (obj, g) = obj_and_gltf("cornell-box", form);
+        assert_eq!(g.mesh.positions, obj.mesh.positions, "{form:?}");
+        assert_eq!(g.mesh.indices, obj.mesh.indices, "{form:?}");
+        assert_eq!(g.mesh.material_ids, obj.mesh.material_ids, "{form:?}");
+        for (a, b) in g.materials.iter().zip(&obj.materials) {
+            assert_eq!(
+                (a.kind, a.diffuse, a.emission),
+                (b.kind, b.diffuse, b.emission),
+                "{}",
+                b.name
+            );
+        }
+        assert!(
+            image_of(&g) == image_of(&obj),
+            "{form:?}: the images differ"
+        );
+    }
+}
+
+#[test]
+fn the_textured_cornell_box_as_gltf_keeps_its_colour_map_and_cut_out() {
+    let (obj, g) = obj_and_gltf("cornell-textured", Form::External);
+    assert_eq!(g.mesh.indices, obj.mesh.indices);
+    let checker = g
+        .materials
+        .iter()
+        .find(|m| m.name == "checker")
+        .expect("checker");
+    assert!(checker.textures.diffuse.is_some());
+    let leaf = g.materials.iter().find(|m| m.name == "leaf").expect("leaf");
+    assert!(
+        leaf.textures.alpha.is_some(),
+        "alphaMode MASK makes a cut-out"
+    );
+    // glTF's v runs down the image: flipped on the way in, the OBJ's coordinates come back.
+    let (a, b) = (g.mesh.uvs.as_ref().unwrap(), obj.mesh.uvs.as_ref().unwrap());
+    for (p, q) in a.iter().zip(b) {
+        assert!(
+            (p[0] - q[0]).abs() < 1e-6 && (p[1] - q[1]).abs() < 1e-6,
+            "{p:?} {q:?}"
+        );
+    }
+    let (ig, io) = (image_of(&g), image_of(&obj));
+    let worst = ig
+        .iter()
+        .zip(&io)
+        .map(|(x, y)| (*x - *y).abs().max_element() / y.max_element().max(1e-3))
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-3, "largest relative pixel difference {worst}");
+}
+
+/// A document of one triangle in the z = 0 plane (normal +z) used by `nodes`, plus `extra`.
+fn triangle_doc(
+    dir: &Path,
+    name: &str,
+    nodes: serde_json::Value,
+    extra: serde_json::Value,
+) -> PathBuf {
+    let mut bin = Bin::default();
+    let pos = bin.vec3(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    let mut doc = json!({
+        "scenes": [{"nodes": [0]}],
+        "nodes": nodes,
+        "meshes": [{"name": "tri", "primitives": [{"attributes": {"POSITION": pos}, "material": 0}]}],
+        "materials": [{"name": "lamp", "emissiveFactor": [1.0, 1.0, 1.0]}],
+    });
+    for (k, v) in extra.as_object().unwrap() {
+        doc[k] = v.clone();
+    }
+    let path = dir.join(name);
+    write(&path, doc, bin, Form::External);
+    path
+}
+
+#[test]
+fn node_transforms_compose_parent_first_as_in_the_closed_form() {
+    let dir = tmpdir("gltf_nodes");
+    // Parent: translate (10, 0, 0). Child: scale 2, then rotate 90 degrees about +y
+    // (quaternion (0, sin 45, 0, cos 45)). Vertex (1, 0, 0): scaled (2, 0, 0), rotated
+    // (0, 0, -2), translated (10, 0, -2). The same mesh under a second node with a matrix
+    // (translate (0, 5, 0)) is a second copy.
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    let path = triangle_doc(
+        &dir,
+        "nodes.gltf",
+        json!([
+            {"translation": [10.0, 0.0, 0.0], "children": [1, 2]},
+            {"mesh": 0, "scale": [2.0, 2.0, 2.0], "rotation": [0.0, h, 0.0, h]},
+            {"mesh": 0, "matrix": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,5,0,1]}
+        ]),
+        json!({}),
+    );
+    let s = load(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.mesh.triangle_count(), 2, "instances are copies for now");
+    let [a, b, c] = s.mesh.triangle(0);
+    let close = |p: Vec3, q: Vec3| (p - q).length() < 1e-5;
+    assert!(close(a, Vec3::new(10.0, 0.0, 0.0)), "{a}");
+    assert!(close(b, Vec3::new(10.0, 0.0, -2.0)), "{b}");
+    assert!(close(c, Vec3::new(10.0, 2.0, 0.0)), "{c}");
+    let [a, b, _] = s.mesh.triangle(1);
+    assert!(
+        close(a, Vec3::new(10.0, 5.0, 0.0)) && close(b, Vec3::new(11.0, 5.0, 0.0)),
+        "{a} {b}"
+    );
+}
+
+#[test]
+fn a_mirroring_transform_keeps_the_triangles_facing() {
+    let dir = tmpdir("gltf_mirror");
+    for (sx, name) in [(1.0f32, "plain.gltf"), (-1.0, "mirrored.gltf")] {
+        let path = triangle_doc(
+            &dir,
+            name,
+            json!([{"mesh": 0, "scale": [sx, 1.0, 1.0]}]),
+            json!({}),
+        );
+        let s = load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let [a, b, c] = s.mesh.triangle(0);
+        // The front (counter-clockwise) side stays towards +z, mirrored or not.
+        assert!(
+            (b - a).cross(c - a).z > 0.0,
+            "{name}: the triangle turned around"
+        );
+    }
+}
+
+#[test]
+fn cameras_are_placed_by_their_nodes_and_picked_by_name_or_index() {
+    let dir = tmpdir("gltf_cameras");
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    // "side" at (0, 1, 5) turned 90 degrees about +y looks along -x; "front" at the origin.
+    let path = triangle_doc(
+        &dir,
+        "cams.gltf",
+        json!([
+            {"mesh": 0, "children": [1, 2]},
+            {"camera": 0, "translation": [0.0, 1.0, 5.0], "rotation": [0.0, h, 0.0, h]},
+            {"camera": 1, "translation": [0.0, 0.0, 3.0]}
+        ]),
+        json!({"cameras": [
+            {"name": "side", "type": "perspective", "perspective": {"yfov": 0.5, "znear": 0.1}},
+            {"name": "front", "type": "perspective", "perspective": {"yfov": 1.0, "znear": 0.1}}
+        ]}),
+    );
+    let s = load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let c = s.camera;
+    assert!(
+        (c.position - Vec3::new(0.0, 1.0, 5.0)).length() < 1e-5,
+        "{:?}",
+        c
+    );
+    let fwd = (c.target - c.position).normalize();
+    assert!((fwd - Vec3::new(-1.0, 0.0, 0.0)).length() < 1e-5, "{fwd}");
+    assert!((c.up - Vec3::Y).length() < 1e-5);
+    assert!((c.fov_y_deg - 0.5f32.to_degrees()).abs() < 1e-4);
+    for pick in ["front", "1"] {
+        let opts = LoadOptions {
+            camera: Some(pick.into()),
+            ..LoadOptions::default()
+        };
+        let c = load_scene(&path, &opts).unwrap().camera;
+        assert!(
+            (c.position - Vec3::new(0.0, 0.0, 3.0)).length() < 1e-5,
+            "{pick}"
+        );
+        assert!((c.fov_y_deg - 1.0f32.to_degrees()).abs() < 1e-4, "{pick}");
+    }
+    let opts = LoadOptions {
+        camera: Some("top".into()),
+        ..LoadOptions::default()
+    };
+    let e = load_scene(&path, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("no camera 'top'") && e.contains("camera 'side' (index 0)"),
+        "{e}"
+    );
+    let e = load_obj(&common::root().join("scenes/cornell-box.obj"), &opts).unwrap_err();
+    assert!(e.to_string().contains("has no cameras"), "{e}");
+}
+
+#[test]
+fn strips_fans_short_indices_and_unindexed_primitives_give_the_same_quad() {
+    let dir = tmpdir("gltf_modes");
+    let quad = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+    ];
+    let area = |s: &Scene| {
+        (0..s.mesh.triangle_count())
+            .map(|t| s.mesh.triangle_area(t))
+            .sum::<f32>()
+    };
+    type Primitive<'a> = Box<dyn Fn(&mut Bin) -> serde_json::Value + 'a>;
+    let cases: Vec<(&str, Primitive)> = vec![
+        (
+            "triangles_u16",
+            Box::new(|b: &mut Bin| {
+                let p = b.vec3(&quad);
+                json!({"attributes": {"POSITION": p}, "indices": b.indices_u16(&[0, 1, 2, 0, 2, 3])})
+            }),
+        ),
+        (
+            "strip",
+            Box::new(|b: &mut Bin| {
+                let p = b.vec3(&quad);
+                json!({"attributes": {"POSITION": p}, "indices": b.indices_u32(&[0, 1, 3, 2]), "mode": 5})
+            }),
+        ),
+        (
+            "fan",
+            Box::new(|b: &mut Bin| {
+                let p = b.vec3(&quad);
+                json!({"attributes": {"POSITION": p}, "mode": 6})
+            }),
+        ),
+        (
+            "unindexed",
+            Box::new(|b: &mut Bin| {
+                let p = b.vec3(&[quad[0], quad[1], quad[2], quad[0], quad[2], quad[3]]);
+                json!({"attributes": {"POSITION": p}})
+            }),
+        ),
+    ];
+    for (name, prim) in cases {
+        let mut bin = Bin::default();
+        let p = prim(&mut bin);
+        let doc = json!({"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [p]}]});
+        let path = dir.join(format!("{name}.gltf"));
+        write(&path, doc, bin, Form::External);
+        let s = load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(s.mesh.triangle_count(), 2, "{name}");
+        assert!((area(&s) - 1.0).abs() < 1e-6, "{name}: area {}", area(&s));
+        for t in 0..2 {
+            let [a, b, c] = s.mesh.triangle(t);
+            assert!(
+                (b - a).cross(c - a).z > 0.0,
+                "{name}: triangle {t} faces away"
+            );
+        }
+        assert_eq!(s.materials.last().unwrap().kind, MaterialKind::Diffuse);
+        assert!(
+            s.warnings.iter().any(|w| w.kind == WarningKind::NoLight),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn bad_files_are_errors_naming_the_file_and_what_is_wrong_where() {
+    let dir = tmpdir("gltf_bad");
+    let one = |name: &str, doc: serde_json::Value, prim: &dyn Fn(&mut Bin) -> serde_json::Value| {
+        let mut bin = Bin::default();
+        let p = prim(&mut bin);
+        let mut doc = doc;
+        doc["meshes"] = json!([{"name": "thing", "primitives": [p]}]);
+        let path = dir.join(name);
+        write(&path, doc, bin, Form::External);
+        let e = match load(&path) {
+            Ok(_) => String::new(),
+            Err(e) => e.to_string(),
+        };
+        (path, e)
+    };
+    let tri = |b: &mut Bin| {
+        let p = b.vec3(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        json!({"attributes": {"POSITION": p}})
+    };
+    let base = json!({"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}]});
+
+    let mut doc = base.clone();
+    doc["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    doc["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    let (p, e) = one("draco.gltf", doc, &tri);
+    assert!(e.starts_with(&p.display().to_string()), "{e}");
+    assert!(
+        e.contains("requires extension KHR_draco_mesh_compression"),
+        "{e}"
+    );
+
+    let (_, e) = one("lines.gltf", base.clone(), &|b: &mut Bin| {
+        let p = b.vec3(&[[0.0; 3], [1.0, 0.0, 0.0]]);
+        json!({"attributes": {"POSITION": p}, "mode": 1})
+    });
+    assert!(
+        e.contains("mesh 'thing' (index 0), primitive 0") && e.contains("Lines"),
+        "{e}"
+    );
+
+    let (_, e) = one("range.gltf", base.clone(), &|b: &mut Bin| {
+        let p = b.vec3(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        json!({"attributes": {"POSITION": p}, "indices": b.indices_u32(&[0, 1, 7])})
+    });
+    assert!(
+        e.contains("primitive 0: index 7 out of range (3 vertices)"),
+        "{e}"
+    );
+
+    let bad_json = dir.join("broken.gltf");
+    std::fs::write(
+        &bad_json,
+        "{\"asset\": {\"version\": \"2.0\"},\n \"nodes\": [}",
+    )
+    .unwrap();
+    let e = load(&bad_json).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&bad_json.display().to_string()) && e.contains("line 2"),
+        "{e}"
+    );
+
+    let (p, e) = one("nobin.gltf", base.clone(), &tri);
+    assert_eq!(e, "", "a good file");
+    std::fs::remove_file(p.with_extension("bin")).unwrap();
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("cannot read its buffers"), "{e}");
+
+    let (_, e) = one(
+        "empty_scene.gltf",
+        json!({"scenes": [{"nodes": []}], "nodes": [{"mesh": 0}]}),
+        &tri,
+    );
+    assert!(e.contains("no triangles"), "{e}");
+}
+
+#[test]
+fn the_command_line_renders_a_gltf_through_its_camera_and_refuses_one_an_obj_lacks() {
+    let dir = tmpdir("gltf_cli");
+    let (obj, _) = obj_and_gltf("cornell-box", Form::Glb);
+    let path = dir.join("box.glb");
+    write_scene(&obj, &path, Form::Glb);
+    let png = dir.join("box.png");
+    let out = clustray(&[
+        "render",
+        path.to_str().unwrap(),
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--spp",
+        "1",
+        "--quiet",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(png.is_file());
+    let out = clustray(&[
+        "render",
+        &cli_support::cornell(),
+        "--camera",
+        "main",
+        "--out",
+        dir.join("x.png").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("camera 'main' asked for, but an OBJ file has no cameras"),
+        "{err}"
+    );
+    assert!(!dir.join("x.png").exists());
+}
