@@ -62,13 +62,17 @@ fn the_cornell_box_as_gltf_in_every_form_renders_the_objs_image_bit_for_bit() {
         assert_eq!(g.mesh.positions, obj.mesh.positions, "{form:?}");
         assert_eq!(g.mesh.indices, obj.mesh.indices, "{form:?}");
         assert_eq!(g.mesh.material_ids, obj.mesh.material_ids, "{form:?}");
-        for (a, b) in g.materials.iter().zip(&obj.materials) {
+        // (Both loaders end the list with their default grey.)
+        let named = obj.materials.len() - 1;
+        for (a, b) in g.materials.iter().zip(&obj.materials).take(named) {
+            assert_eq!(a.kind, MaterialKind::MetallicRoughness);
             assert_eq!(
-                (a.kind, a.diffuse, a.emission),
-                (b.kind, b.diffuse, b.emission),
+                (a.diffuse, a.emission),
+                (b.diffuse, b.emission),
                 "{}",
                 b.name
             );
+            assert_eq!((a.metallic, a.specular_weight), (0.0, 0.0));
         }
         assert!(
             image_of(&g) == image_of(&obj),

@@ -1,9 +1,11 @@
-//! Scattering: Lambert, Lambert + normalised Phong, perfect mirror, smooth dielectric.
+//! Scattering: Lambert, Lambert + normalised Phong, perfect mirror, smooth dielectric, and
+//! glTF's metallic-roughness model (GGX over Lambert; [`super::microfacet`]).
 //!
 //! Conventions: `wo` points away from the surface towards where the path came from, `wi` towards
 //! where light comes from; all normalised. `n` is the shading normal turned to `wo`'s side.
 //! `value` returned by [`sample`] is `f * |cos| / pdf` (the throughput multiplier).
 
+use super::microfacet;
 use super::offset::offset_origin;
 use super::sampler::VertexSamples;
 use crate::ray::Ray;
@@ -78,6 +80,70 @@ fn lobe_split(m: &Material) -> f32 {
     }
 }
 
+/// Schlick's approximation of Fresnel reflectance, from `f0` at normal incidence to `f90` at
+/// grazing, at cosine `c`.
+#[inline]
+fn schlick(f0: Vec3, f90: f32, c: f32) -> Vec3 {
+    let k = (1.0 - c).clamp(0.0, 1.0);
+    let k2 = k * k;
+    f0 + (Vec3::splat(f90) - f0) * (k2 * k2 * k)
+}
+
+/// The dielectric part's Fresnel at cosine `c`: index `ior`'s normal-incidence reflectance
+/// times the specular colour, both ends scaled by the specular weight (glTF's
+/// `KHR_materials_specular`).
+#[inline]
+fn dielectric_fresnel(m: &Material, c: f32) -> Vec3 {
+    let r = (m.ior - 1.0) / (m.ior + 1.0);
+    let w = m.specular_weight.clamp(0.0, 1.0);
+    let f0 = (m.specular * (r * r)).min(Vec3::ONE) * w;
+    schlick(f0, w, c)
+}
+
+/// Probability of sampling the GGX lobe rather than the Lambertian base: the lobes' expected
+/// weights at `wo` (cosine `cos_o` to the normal).
+#[inline]
+fn specular_probability(m: &Material, cos_o: f32) -> f32 {
+    let f = dielectric_fresnel(m, cos_o).max_element();
+    let ws = m.metallic + (1.0 - m.metallic) * f;
+    let wd = (1.0 - m.metallic) * (1.0 - f) * m.diffuse.max_element();
+    if ws + wd <= 0.0 {
+        1.0
+    } else {
+        ws / (ws + wd)
+    }
+}
+
+/// The metallic-roughness BSDF times cosine and its sampling pdf, `lo`/`li` in the shading
+/// frame (+z the normal).
+fn eval_metallic_roughness(m: &Material, lo: Vec3, li: Vec3) -> (Vec3, f32) {
+    if lo.z <= 0.0 || li.z <= 0.0 {
+        return (Vec3::ZERO, 0.0);
+    }
+    let Some(h) = (lo + li).try_normalize() else {
+        return (Vec3::ZERO, 0.0);
+    };
+    let alpha = microfacet::alpha_of_roughness(m.roughness);
+    let voh = lo.dot(h).max(0.0);
+    // (Where the cosines' product underflows, G2 is 0: the bound keeps 0 * inf out.)
+    let dv =
+        microfacet::d(h, alpha) * microfacet::g2(lo, li, alpha) / (4.0 * lo.z * li.z).max(1.0e-20);
+    let f_metal = schlick(m.diffuse, 1.0, voh);
+    let f_diel = dielectric_fresnel(m, voh);
+    let f = m.metallic * f_metal * dv
+        + (1.0 - m.metallic) * (f_diel * dv + (Vec3::ONE - f_diel) * m.diffuse * FRAC_1_PI);
+    let ps = specular_probability(m, lo.z);
+    let pdf = ps * microfacet::reflection_pdf(lo, h, alpha) + (1.0 - ps) * li.z * FRAC_1_PI;
+    (f * li.z, pdf)
+}
+
+/// `v` in the frame of `n` (+z along it).
+#[inline]
+fn to_local(n: Vec3, v: Vec3) -> Vec3 {
+    let (t, b) = basis(n);
+    Vec3::new(v.dot(t), v.dot(b), v.dot(n))
+}
+
 /// BSDF times cosine and the solid-angle pdf [`sample`] would have for `wi`; non-delta
 /// materials only (delta materials return zero).
 pub fn eval(m: &Material, wo: Vec3, wi: Vec3, n: Vec3) -> (Vec3, f32) {
@@ -86,6 +152,9 @@ pub fn eval(m: &Material, wo: Vec3, wi: Vec3, n: Vec3) -> (Vec3, f32) {
         return (Vec3::ZERO, 0.0);
     }
     match m.kind {
+        MaterialKind::MetallicRoughness => {
+            eval_metallic_roughness(m, to_local(n, wo), to_local(n, wi))
+        }
         MaterialKind::Diffuse => (m.diffuse * FRAC_1_PI * cos_i, cos_i * FRAC_1_PI),
         MaterialKind::Glossy => {
             let ps = lobe_split(m);
@@ -147,6 +216,35 @@ pub fn sample(
     u2: f32,
 ) -> Option<BsdfSample> {
     match m.kind {
+        MaterialKind::MetallicRoughness => {
+            let lo = to_local(n, wo);
+            if lo.z <= 0.0 {
+                return None;
+            }
+            let li = if u_lobe < specular_probability(m, lo.z) {
+                let alpha = microfacet::alpha_of_roughness(m.roughness);
+                let h = microfacet::sample_visible_normal(lo, alpha, u1, u2);
+                2.0 * lo.dot(h) * h - lo
+            } else {
+                cosine_hemisphere(u1, u2)
+            };
+            let wi = to_world(n, li);
+            if wi.dot(ng) <= 0.0 || wi.dot(n) <= 0.0 {
+                return None;
+            }
+            // Through `eval`, as next-event estimation sees it: the same bits for the same
+            // direction (the pdf goes into MIS weights).
+            let (f, pdf) = eval(m, wo, wi, n);
+            if pdf <= 0.0 {
+                return None;
+            }
+            Some(BsdfSample {
+                wi,
+                value: f / pdf,
+                pdf,
+                specular: false,
+            })
+        }
         MaterialKind::Diffuse | MaterialKind::Glossy => {
             let ps = if m.kind == MaterialKind::Glossy {
                 lobe_split(m)
@@ -286,5 +384,133 @@ mod tests {
         integral /= (k * k) as f64;
         // Part of the Phong lobe falls below the horizon, so slightly under 1.
         assert!(integral > 0.9 && integral < 1.01, "{integral}");
+    }
+
+    /// Mean of `value` over stratified samples: the albedo by sampling.
+    fn sampled_albedo(m: &Material, wo: Vec3, k: usize) -> Vec3 {
+        let n = Vec3::Z;
+        let mut sum = glam::DVec3::ZERO;
+        for l in 0..4 {
+            for i in 0..k {
+                for j in 0..k {
+                    let u = |x: usize| (x as f32 + 0.5) / k as f32;
+                    // The lobe choice from a golden-ratio sequence: a few fixed strata would
+                    // pick the lobes in proportions other than their probabilities.
+                    let n_sample = ((l * k + i) * k + j) as f64;
+                    let u_lobe = (n_sample * 0.618_033_988_749_895).fract() as f32;
+                    if let Some(s) = sample(m, wo, n, n, true, u_lobe, u(i), u(j)) {
+                        sum += s.value.as_dvec3();
+                    }
+                }
+            }
+        }
+        (sum / (4 * k * k) as f64).as_vec3()
+    }
+
+    /// The albedo by integrating `eval` over the hemisphere (midpoint rule in cos, phi), and
+    /// the integral of its pdf.
+    fn integrated_albedo(m: &Material, wo: Vec3, k: usize) -> (Vec3, f32) {
+        let n = Vec3::Z;
+        let (mut f, mut p) = (glam::DVec3::ZERO, 0.0f64);
+        // cos = 1 - t^2 puts the nodes close together near the pole, where sharp lobes of
+        // near-normal views are; d(omega) = 2 t dt d(phi).
+        for i in 0..k {
+            let t = (i as f32 + 0.5) / k as f32;
+            let c = 1.0 - t * t;
+            let st = (1.0 - c * c).max(0.0).sqrt();
+            for j in 0..k {
+                let phi = 2.0 * PI * (j as f32 + 0.5) / k as f32;
+                let wi = Vec3::new(st * phi.cos(), st * phi.sin(), c);
+                let (fc, pdf) = eval(m, wo, wi, n);
+                f += fc.as_dvec3() * f64::from(2.0 * t);
+                p += f64::from(pdf * 2.0 * t);
+            }
+        }
+        let w = 2.0 * std::f64::consts::PI / (k * k) as f64;
+        ((f * w).as_vec3(), (p * w) as f32)
+    }
+
+    #[test]
+    fn metallic_roughness_sampling_agrees_with_its_evaluation() {
+        let wos = [
+            Vec3::Z,
+            Vec3::new(0.6, 0.0, 0.8),
+            Vec3::new(-0.3, 0.9, 0.316).normalize(),
+        ];
+        for (metallic, roughness) in [(1.0, 0.4), (1.0, 1.0), (0.0, 0.5), (0.5, 0.7), (0.0, 1.0)] {
+            let m = Material::metallic_roughness(
+                "t",
+                Vec3::new(0.9, 0.6, 0.3),
+                metallic,
+                roughness,
+                1.5,
+            );
+            for wo in wos {
+                let s = sampled_albedo(&m, wo, 96);
+                let (e, pdf_total) = integrated_albedo(&m, wo, 1000);
+                let rel = ((s - e).abs() / e.max(Vec3::splat(1e-3))).max_element();
+                assert!(
+                    rel < 0.02,
+                    "m {metallic} r {roughness} wo {wo}: sampled {s}, integrated {e}"
+                );
+                // The pdf is a density; what falls below the horizon is lost (at roughness 1
+                // seen from the normal, half the reflected normals send it down).
+                assert!(
+                    pdf_total <= 1.005 && pdf_total > 0.45,
+                    "m {metallic} r {roughness} wo {wo}: pdf integrates to {pdf_total}"
+                );
+                assert!(e.max_element() <= 1.0 + 1e-3, "albedo {e} exceeds 1");
+            }
+        }
+    }
+
+    #[test]
+    fn metallic_roughness_is_reciprocal() {
+        let m = Material::metallic_roughness("t", Vec3::new(0.8, 0.5, 0.2), 0.3, 0.45, 1.6);
+        let n = Vec3::Z;
+        let dirs = [
+            Vec3::new(0.2, 0.1, 0.97),
+            Vec3::new(-0.7, 0.3, 0.4),
+            Vec3::new(0.5, -0.5, 0.7),
+        ];
+        for a in dirs {
+            for b in dirs {
+                let (a, b) = (a.normalize(), b.normalize());
+                let fab = eval(&m, a, b, n).0 / b.z;
+                let fba = eval(&m, b, a, n).0 / a.z;
+                assert!(
+                    (fab - fba).abs().max_element() <= 1e-5 * fab.max_element().max(1.0),
+                    "{fab} {fba}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_white_rough_conductor_loses_only_what_single_scattering_loses() {
+        // F = 1 (base colour white, metallic): the albedo is the GGX single-scattering
+        // albedo, 1 when smooth, falling with roughness, never above 1.
+        let white = |r| Material::metallic_roughness("w", Vec3::ONE, 1.0, r, 1.5);
+        let albedo = |r, wo| integrated_albedo(&white(r), wo, 1000).0.x;
+        let (normal, grazing) = (Vec3::Z, Vec3::new(0.94, 0.0, 0.342));
+        assert!(albedo(0.15, normal) > 0.985, "{}", albedo(0.15, normal));
+        // Falling with roughness; at roughness 1 (alpha 1) seen from the normal, half the
+        // reflected microfacet normals send light below the horizon, and masking takes more.
+        let mut last = 1.0;
+        for r in [0.3, 0.6, 1.0] {
+            let a = albedo(r, normal);
+            assert!(a < last && a > 0.25, "roughness {r}: {a}");
+            last = a;
+        }
+        // Closed form at alpha 1 seen from the normal: D = 1/pi, G1(wo) = 1, and
+        // G2 = 2 cos_i / (1 + cos_i), so the albedo is the integral over the upper hemisphere
+        // of G2 / (4 pi), which is 1 - ln 2.
+        let want = 1.0 - std::f32::consts::LN_2;
+        assert!(
+            (albedo(1.0, normal) - want).abs() < 1e-3,
+            "{} vs {want}",
+            albedo(1.0, normal)
+        );
+        assert!(albedo(1.0, grazing) <= 1.0);
     }
 }

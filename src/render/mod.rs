@@ -10,6 +10,7 @@ pub mod camera;
 pub mod film;
 pub mod frame;
 pub mod light;
+pub mod microfacet;
 pub mod offset;
 pub mod sampler;
 pub mod settings;

@@ -143,7 +143,9 @@ impl SurfaceHit {
     /// The albedo AOV of material `m`.
     pub fn albedo(m: &Material) -> Vec3 {
         match m.kind {
-            MaterialKind::Diffuse | MaterialKind::Glossy => m.diffuse,
+            MaterialKind::Diffuse | MaterialKind::Glossy | MaterialKind::MetallicRoughness => {
+                m.diffuse
+            }
             MaterialKind::Mirror => m.specular,
             MaterialKind::Dielectric => m.transmission,
         }

@@ -16,19 +16,14 @@
 //!   name or index, else the first in node order is used. The file's aspect ratio is not: the
 //!   image's width and height are. Orthographic cameras cannot be used (a warning; asking for
 //!   one is an error);
-//! - materials, reduced to clustray's BSDFs until its metallic-roughness (GGX) model lands
-//!   (one warning per file says so):
-//!   * `KHR_materials_transmission` >= 0.5: smooth dielectric with `KHR_materials_ior`, tinted
-//!     by the base colour;
-//!   * metallic >= 0.5: a mirror of the base colour when roughness < 0.1, else a normalised
-//!     Phong lobe of the base colour with exponent `2 / a^2 - 2`, `a = roughness^2` (the
-//!     Phong exponent whose lobe width matches GGX's);
-//!   * otherwise: Lambert of the base colour plus, for roughness < 0.9, the dielectric's
-//!     Phong lobe of reflectance `((ior - 1) / (ior + 1))^2` times `KHR_materials_specular`'s
-//!     factor;
+//! - materials: glTF's metallic-roughness model ([`MaterialKind::MetallicRoughness`]: GGX
+//!   over Lambert, base colour, metallic, roughness, `KHR_materials_ior`, and
+//!   `KHR_materials_specular`'s factor and colour);
+//!   `KHR_materials_transmission` >= 0.5 is a smooth dielectric of that index tinted by the
+//!   base colour, whatever its roughness (a warning: no rough dielectric yet);
 //!   * the base colour texture times `baseColorFactor` (sRGB-decoded, as glTF says); the
-//!     metallic-roughness texture cannot vary these choices per texel (a warning; the factors
-//!     are used); occlusion textures are not needed by a path tracer and are not read;
+//!     metallic-roughness texture is not read yet (a warning; the factors are used);
+//!     occlusion textures are not needed by a path tracer and are not read;
 //!   * emission: `emissiveFactor` times `KHR_materials_emissive_strength`; an emissive
 //!     texture is reduced to its mean (a warning: clustray's emitters are uniform);
 //!   * `alphaMode` MASK: a cut-out at `alphaCutoff` (the texture's alpha is scaled so that
@@ -662,36 +657,16 @@ fn convert_materials(
                 ),
             ));
         }
-        // Phong exponent whose lobe matches GGX of alpha = roughness^2.
-        let alpha = (roughness * roughness).max(1e-3);
-        let shininess = (2.0 / (alpha * alpha) - 2.0).clamp(0.0, 1.0e6);
-        let f0 = (((ior - 1.0) / (ior + 1.0)).powi(2) * specular_factor).clamp(0.0, 1.0);
-        let mut mat = Material::diffuse(&name, base);
-        mat.ior = ior;
-        let mut color_slot_specular = false;
+        let specular_color = m
+            .specular()
+            .map_or(Vec3::ONE, |s| Vec3::from(s.specular_color_factor()));
+        let mut mat = Material::metallic_roughness(&name, base, metallic, roughness, ior);
+        mat.specular = specular_color.max(Vec3::ZERO);
+        mat.specular_weight = specular_factor.clamp(0.0, 1.0);
         if transmission >= 0.5 {
             mat.kind = MaterialKind::Dielectric;
             mat.transmission = base;
             mat.diffuse = Vec3::ZERO;
-        } else if metallic >= 0.5 {
-            mat.kind = if roughness < 0.1 {
-                MaterialKind::Mirror
-            } else {
-                MaterialKind::Glossy
-            };
-            mat.diffuse = Vec3::ZERO;
-            mat.specular = base;
-            mat.shininess = shininess;
-            color_slot_specular = true;
-        } else if roughness < 0.9 && f0 > 0.0 {
-            mat.kind = MaterialKind::Glossy;
-            mat.specular = Vec3::splat(f0);
-            mat.shininess = shininess;
-        }
-        if metallic > 0.0 && metallic < 1.0
-            || roughness > 0.0 && roughness < 1.0
-            || transmission > 0.0
-        {
             approximated += 1;
         }
         let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
@@ -722,13 +697,9 @@ fn convert_materials(
                     factor: factor * Vec4::new(1.0, 1.0, 1.0, alpha_scale),
                     ..options(&info.texture())
                 };
-                let map = TextureMap::color_map(t.clone(), o);
-                if color_slot_specular {
-                    textures.specular = Some(map);
-                } else if mat.kind == MaterialKind::Dielectric {
-                    // A dielectric's tint stays the factor.
-                } else {
-                    textures.diffuse = Some(map);
+                // The base colour (a smooth dielectric's tint stays the factor).
+                if mat.kind != MaterialKind::Dielectric {
+                    textures.diffuse = Some(TextureMap::color_map(t.clone(), o));
                 }
                 if cutoff > 0.0 && t.has_alpha() {
                     let mut a = TextureMap::alpha_map(t, o);
@@ -788,7 +759,7 @@ fn convert_materials(
             path,
             None,
             format!(
-                "{approximated} metallic-roughness material(s) approximated by Lambert, normalised Phong, mirror and smooth glass (clustray has no GGX model yet)"
+                "{approximated} transmissive material(s) (KHR_materials_transmission) rendered as smooth glass, whatever their roughness (clustray has no rough dielectric yet)"
             ),
         ));
     }

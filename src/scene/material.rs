@@ -33,6 +33,14 @@ pub enum MaterialKind {
     Mirror,
     /// Smooth dielectric (glass, water).
     Dielectric,
+    /// glTF 2.0's metallic-roughness model (its spec's Appendix B): a GGX (Trowbridge-Reitz)
+    /// microfacet lobe of roughness `roughness` (`alpha = roughness^2`, height-correlated Smith
+    /// masking) over a Lambertian base, mixed by `metallic` between a dielectric (Schlick
+    /// Fresnel from `((ior - 1) / (ior + 1))^2 * specular * specular_weight` at normal
+    /// incidence to `specular_weight` at grazing, `KHR_materials_specular`'s, over the base
+    /// colour `diffuse`) and a conductor whose reflectance at normal incidence is the base
+    /// colour.
+    MetallicRoughness,
 }
 
 /// A material.
@@ -54,6 +62,15 @@ pub struct Material {
     pub ior: f32,
     /// Transmission filter `Tf` (dielectrics; white when absent).
     pub transmission: Vec3,
+    /// Metalness in [0, 1] ([`MaterialKind::MetallicRoughness`]).
+    pub metallic: f32,
+    /// Perceptual roughness in [0, 1] ([`MaterialKind::MetallicRoughness`]; GGX alpha is its
+    /// square).
+    pub roughness: f32,
+    /// Strength of the dielectric's specular reflection in [0, 1]
+    /// ([`MaterialKind::MetallicRoughness`]; `KHR_materials_specular`'s `specularFactor`; 0
+    /// leaves the Lambertian base alone).
+    pub specular_weight: f32,
     /// Texture maps (shared images: cloning a material is cheap).
     pub textures: MaterialTextures,
 }
@@ -75,7 +92,29 @@ impl Material {
             emission: Vec3::ZERO,
             ior: 1.5,
             transmission: Vec3::ONE,
+            metallic: 0.0,
+            roughness: 1.0,
+            specular_weight: 1.0,
             textures: MaterialTextures::default(),
+        }
+    }
+
+    /// A metallic-roughness material ([`MaterialKind::MetallicRoughness`]) of base colour
+    /// `base`; the dielectric's reflectance is that of index `ior` (times `specular`).
+    pub fn metallic_roughness(
+        name: &str,
+        base: Vec3,
+        metallic: f32,
+        roughness: f32,
+        ior: f32,
+    ) -> Material {
+        Material {
+            kind: MaterialKind::MetallicRoughness,
+            specular: Vec3::ONE,
+            metallic: metallic.clamp(0.0, 1.0),
+            roughness: roughness.clamp(0.0, 1.0),
+            ior: if ior >= 1.0 { ior } else { 1.5 },
+            ..Material::diffuse(name, base.clamp(Vec3::ZERO, Vec3::ONE))
         }
     }
 
@@ -112,6 +151,9 @@ impl Material {
             emission: ke.max(Vec3::ZERO),
             ior: if ni > 0.0 { ni } else { 1.5 },
             transmission: tf.map(clamp01).unwrap_or(Vec3::ONE),
+            metallic: 0.0,
+            roughness: 1.0,
+            specular_weight: 1.0,
             textures: MaterialTextures::default(),
         }
     }
@@ -140,6 +182,9 @@ impl Material {
             emission: self.emission,
             ior: self.ior,
             transmission: self.transmission,
+            metallic: self.metallic,
+            roughness: self.roughness,
+            specular_weight: self.specular_weight,
             textures: MaterialTextures::default(),
         }
     }

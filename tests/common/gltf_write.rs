@@ -152,7 +152,9 @@ pub fn write(path: &Path, mut doc: Value, bin: Bin, form: Form) {
 /// `scene` (as the OBJ loader made it: Lambertian, emissive, colour and alpha maps) as a glTF
 /// document at `path`: one mesh, one primitive per run of triangles of one material (so the
 /// loader's triangle order is the OBJ's), texture coordinates flipped to glTF's v-down, each
-/// texture file copied beside the document. Emission is written as a factor times
+/// texture file copied beside the document. Lambertian materials are metallic 0 with
+/// `KHR_materials_specular`'s factor 0 (glTF's only exact Lambert). Emission is written as a
+/// factor times
 /// `KHR_materials_emissive_strength` 32 (a power of two: the product is exact).
 pub fn write_scene(scene: &Scene, path: &Path, form: Form) {
     let dir = path.parent().unwrap();
@@ -216,11 +218,13 @@ pub fn write_scene(scene: &Scene, path: &Path, form: Form) {
             out["alphaMode"] = json!("MASK");
         }
         out["pbrMetallicRoughness"] = pbr;
+        // Lambertian: no specular reflection on the dielectric (KHR_materials_specular 0).
+        out["extensions"] = json!({"KHR_materials_specular": {"specularFactor": 0.0}});
         let e = mat.emission;
         if e.max_element() > 0.0 {
             out["emissiveFactor"] = json!([e.x / 32.0, e.y / 32.0, e.z / 32.0]);
-            out["extensions"] =
-                json!({"KHR_materials_emissive_strength": {"emissiveStrength": 32.0}});
+            out["extensions"]["KHR_materials_emissive_strength"] =
+                json!({"emissiveStrength": 32.0});
         }
         materials.push(out);
     }
@@ -228,7 +232,7 @@ pub fn write_scene(scene: &Scene, path: &Path, form: Form) {
     materials.pop();
     let textures: Vec<Value> = (0..images.len()).map(|i| json!({"source": i})).collect();
     let doc = json!({
-        "extensionsUsed": ["KHR_materials_emissive_strength"],
+        "extensionsUsed": ["KHR_materials_emissive_strength", "KHR_materials_specular"],
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [{"mesh": 0, "name": "root"}],

@@ -154,6 +154,7 @@ fn kind_code(k: MaterialKind) -> u8 {
         MaterialKind::Glossy => 1,
         MaterialKind::Mirror => 2,
         MaterialKind::Dielectric => 3,
+        MaterialKind::MetallicRoughness => 4,
     }
 }
 
@@ -163,6 +164,7 @@ fn kind_of(code: u8) -> Option<MaterialKind> {
         MaterialKind::Glossy,
         MaterialKind::Mirror,
         MaterialKind::Dielectric,
+        MaterialKind::MetallicRoughness,
     ]
     .get(code as usize)
     .copied()
@@ -217,6 +219,9 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
             emission,
             ior,
             transmission,
+            metallic,
+            roughness,
+            specular_weight,
             textures: _, // after the materials: `textures::put`
         } = m;
         w.str(name);
@@ -227,6 +232,9 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
         w.vec3(*emission);
         w.f32(*ior);
         w.vec3(*transmission);
+        w.f32(*metallic);
+        w.f32(*roughness);
+        w.f32(*specular_weight);
     }
     textures::put(w, materials)?;
     camera.put(w);
@@ -267,6 +275,9 @@ pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
             emission: r.vec3()?,
             ior: r.f32()?,
             transmission: r.vec3()?,
+            metallic: r.f32()?,
+            roughness: r.f32()?,
+            specular_weight: r.f32()?,
             textures: Default::default(),
         });
     }
