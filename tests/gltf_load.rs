@@ -429,3 +429,38 @@ fn the_command_line_renders_a_gltf_through_its_camera_and_refuses_one_an_obj_lac
     );
     assert!(!dir.join("x.png").exists());
 }
+
+#[test]
+fn an_mtl_with_pbr_statements_renders_as_the_same_gltf_bit_for_bit() {
+    // The Cornell box with metallic-roughness walls (MTL's PBR extension): white plastic of
+    // roughness 0.35 and index 1.6, a red metal of roughness 0.5.
+    let dir = tmpdir("gltf_mtl_pbr");
+    let root = common::root();
+    std::fs::copy(root.join("scenes/cornell-box.obj"), dir.join("box.obj")).unwrap();
+    let mtl = std::fs::read_to_string(root.join("scenes/cornell-box.mtl"))
+        .unwrap()
+        .replace("newmtl white\n", "newmtl white\nPr 0.35\nNi 1.6\n")
+        .replace("newmtl red\n", "newmtl red\nPm 1\nPr 0.5\n");
+    std::fs::write(dir.join("cornell-box.mtl"), mtl).unwrap();
+    let mut obj = load_obj(&dir.join("box.obj"), &LoadOptions::default()).unwrap();
+    obj.camera = common::cornell().camera;
+    let white = obj.materials.iter().find(|m| m.name == "white").unwrap();
+    assert_eq!(white.kind, MaterialKind::MetallicRoughness);
+    assert_eq!(
+        (white.metallic, white.roughness, white.ior),
+        (0.0, 0.35, 1.6)
+    );
+    let red = obj.materials.iter().find(|m| m.name == "red").unwrap();
+    assert_eq!(
+        (red.kind, red.metallic, red.roughness),
+        (MaterialKind::MetallicRoughness, 1.0, 0.5)
+    );
+    let path = dir.join("box.gltf");
+    write_scene(&obj, &path, Form::External);
+    let mut g = load(&path).unwrap_or_else(|e| panic!("{e}"));
+    g.camera = obj.camera;
+    let (ig, io) = (image_of(&g), image_of(&obj));
+    assert!(ig == io, "the images differ");
+    // And the glossy walls do change the picture (the test can fail).
+    assert!(io != image_of(&common::cornell()));
+}

@@ -690,7 +690,7 @@ fn unsupported_mtl_statements_warn_once_per_kind() {
         ],
         "{w:#?}"
     );
-    for (w, what) in w.iter().zip(["'Pr'", "'d -halo'", "'Kd spectral'"]) {
+    for (w, what) in w.iter().zip(["'Ps'", "'d -halo'", "'Kd spectral'"]) {
         assert!(w.message.contains(what), "{w}");
     }
     // Texture maps are read now: the files do not exist (the second map_Kd replaces the

@@ -28,7 +28,10 @@ use super::obj::mtl::{parse_mtl, MapSlot, MapStatement, MtlFile, MtlMaterial};
 use super::obj::{parse_obj, ObjParse};
 use super::texture::{MaterialTextures, Texture, TextureMap};
 use super::texture_name::find_texture;
-use super::{CameraDesc, Material, ParseError, Scene, Sidecar, SidecarError, Warning, WarningKind};
+use super::{
+    CameraDesc, Material, MaterialKind, ParseError, Scene, Sidecar, SidecarError, Warning,
+    WarningKind,
+};
 use crate::sky::{Sky, SkyError};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -375,6 +378,20 @@ fn convert_material(m: &MtlMaterial, textures: MaterialTextures) -> Material {
         m.tf,
     );
     mat.diffuse = kd.clamp(Vec3::ZERO, Vec3::ONE);
+    // The PBR extension (`Pr`, `Pm`): glTF's metallic-roughness model, the one clustray has
+    // for both formats, over `Kd` (and `map_Kd`) as the base colour, `Ni` its index. Glass
+    // (`illum` 4, 6, 7 or `d` < 1) stays glass.
+    if (m.pr.is_some() || m.pm.is_some()) && mat.kind != MaterialKind::Dielectric {
+        let emission = mat.emission;
+        mat = Material::metallic_roughness(
+            &m.name,
+            mat.diffuse,
+            m.pm.unwrap_or(0.0),
+            m.pr.unwrap_or(0.5),
+            m.ni.unwrap_or(1.5),
+        );
+        mat.emission = emission;
+    }
     mat.textures = textures;
     mat
 }

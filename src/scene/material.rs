@@ -5,7 +5,10 @@
 //!   refraction), tinted by `Tf` when present;
 //! - `illum` 3 or 5, or `Ks` > 0 with `Kd` = 0 and `Ns` >= 1000: perfect mirror of colour `Ks`;
 //! - `Ks` > 0 otherwise: Lambert `Kd` plus a normalised Phong lobe `Ks` of exponent `Ns`;
-//! - otherwise: Lambert `Kd`.
+//! - otherwise: Lambert `Kd`;
+//! - `Pr` or `Pm` (the PBR extension), unless glass: glTF's metallic-roughness model
+//!   ([`MaterialKind::MetallicRoughness`]) of base colour `Kd`, metalness `Pm` (default 0),
+//!   roughness `Pr` (default 0.5) and index `Ni` (the loader's `convert_material`).
 //!
 //! `Ke` adds emission to any of them (emitters are one-sided, along the geometric normal's
 //! side facing the incoming ray).

@@ -149,7 +149,8 @@ pub fn write(path: &Path, mut doc: Value, bin: Bin, form: Form) {
     }
 }
 
-/// `scene` (as the OBJ loader made it: Lambertian, emissive, colour and alpha maps) as a glTF
+/// `scene` (as the OBJ loader made it: Lambertian or metallic-roughness (MTL `Pr`, `Pm`),
+/// emissive, colour and alpha maps) as a glTF
 /// document at `path`: one mesh, one primitive per run of triangles of one material (so the
 /// loader's triangle order is the OBJ's), texture coordinates flipped to glTF's v-down, each
 /// texture file copied beside the document. Lambertian materials are metallic 0 with
@@ -217,9 +218,18 @@ pub fn write_scene(scene: &Scene, path: &Path, form: Form) {
             pbr["baseColorTexture"] = json!({"index": images.len() - 1});
             out["alphaMode"] = json!("MASK");
         }
+        if mat.kind == clustray::scene::MaterialKind::MetallicRoughness {
+            pbr["metallicFactor"] = json!(mat.metallic);
+            pbr["roughnessFactor"] = json!(mat.roughness);
+            out["extensions"] = json!({
+                "KHR_materials_specular": {"specularFactor": mat.specular_weight},
+                "KHR_materials_ior": {"ior": mat.ior},
+            });
+        } else {
+            // Lambertian: no specular reflection on the dielectric (KHR_materials_specular 0).
+            out["extensions"] = json!({"KHR_materials_specular": {"specularFactor": 0.0}});
+        }
         out["pbrMetallicRoughness"] = pbr;
-        // Lambertian: no specular reflection on the dielectric (KHR_materials_specular 0).
-        out["extensions"] = json!({"KHR_materials_specular": {"specularFactor": 0.0}});
         let e = mat.emission;
         if e.max_element() > 0.0 {
             out["emissiveFactor"] = json!([e.x / 32.0, e.y / 32.0, e.z / 32.0]);
@@ -232,7 +242,7 @@ pub fn write_scene(scene: &Scene, path: &Path, form: Form) {
     materials.pop();
     let textures: Vec<Value> = (0..images.len()).map(|i| json!({"source": i})).collect();
     let doc = json!({
-        "extensionsUsed": ["KHR_materials_emissive_strength", "KHR_materials_specular"],
+        "extensionsUsed": ["KHR_materials_emissive_strength", "KHR_materials_specular", "KHR_materials_ior"],
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [{"mesh": 0, "name": "root"}],

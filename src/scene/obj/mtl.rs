@@ -12,7 +12,8 @@ use std::path::Path;
 /// MTL colour statements: one or three numbers.
 const MTL_COLOURS: &[&str] = &["Ka", "Kd", "Ks", "Ke", "Tf"];
 /// MTL scalar statements: one number.
-const MTL_SCALARS: &[&str] = &["Ns", "Ni", "d", "Tr"];
+/// (`Pr`, `Pm`: roughness and metalness of the PBR extension of Exocortex and Blender.)
+const MTL_SCALARS: &[&str] = &["Ns", "Ni", "d", "Tr", "Pr", "Pm"];
 
 /// Which material slot a texture statement fills.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,6 +76,10 @@ pub(crate) struct MtlMaterial {
     pub d: Option<f32>,
     pub tr: Option<f32>,
     pub illum: Option<u8>,
+    /// `Pr`: PBR roughness.
+    pub pr: Option<f32>,
+    /// `Pm`: PBR metalness.
+    pub pm: Option<f32>,
     pub maps: Vec<MapStatement>,
 }
 
@@ -241,6 +246,8 @@ pub(crate) fn parse_mtl(path: &Path, bytes: &[u8]) -> Result<MtlFile, SceneError
                             "Ns" => m.ns = Some(v[0]),
                             "Ni" => m.ni = Some(v[0]),
                             "d" => m.d = Some(v[0]),
+                            "Pr" => m.pr = Some(v[0]),
+                            "Pm" => m.pm = Some(v[0]),
                             _ => m.tr = Some(v[0]),
                         },
                     }
