@@ -17,6 +17,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # The bundled scenes, each with its clustray sidecar (camera, size) as SCENE[:-4] + ".toml".
 CORNELL_BOX = os.path.join(HERE, "..", "scenes", "cornell-box.obj")
 CORNELL_TEXTURED = os.path.join(HERE, "..", "scenes", "cornell-textured.obj")
+CORNELL_METAL = os.path.join(HERE, "..", "scenes", "cornell-metal.obj")
 
 
 def sidecar(obj_path):
@@ -29,8 +30,9 @@ def parse_mtl(path):
     """{name: material} of the MTL file `path`. Each material has `Kd` (default 0.5 grey) and
     `Ke` (default black) as three floats, and where the MTL gives them `map_Kd` (diffuse
     texture) and `map_d` (alpha cut-out mask) as paths: the MTL's directory joined with the
-    statement's last word (options before the file name are skipped). Nothing else is read:
-    the scripts convert Lambertian reflectance, emission and cut-outs only."""
+    statement's last word (options before the file name are skipped), and `Pr`, `Pm` (PBR
+    roughness and metalness) as floats. Nothing else is read: the scripts convert Lambertian
+    reflectance, emission, cut-outs and metals only."""
     mats, cur = {}, None
     for line in open(path):
         p = line.split("#")[0].split()
@@ -43,6 +45,8 @@ def parse_mtl(path):
             mats[cur][p[0]] = [float(x) for x in p[1:4]]
         elif p[0] in ("map_Kd", "map_d") and cur:
             mats[cur][p[0]] = os.path.join(os.path.dirname(path), p[-1])
+        elif p[0] in ("Pr", "Pm") and cur:
+            mats[cur][p[0]] = float(p[1])
     return mats
 
 
