@@ -464,3 +464,138 @@ fn an_mtl_with_pbr_statements_renders_as_the_same_gltf_bit_for_bit() {
     // And the glossy walls do change the picture (the test can fail).
     assert!(io != image_of(&common::cornell()));
 }
+
+/// A 20 x 20 plane at z = 0 (Lambertian, albedo 0.5: metallic 0, specular factor 0), a camera
+/// at (0, 0, 3) looking down, and `light` (a KHR_lights_punctual light) on a node placed by
+/// `node`.
+fn lit_plane(dir: &Path, name: &str, light: serde_json::Value, node: serde_json::Value) -> PathBuf {
+    let mut bin = Bin::default();
+    let pos = bin.vec3(&[
+        [-10.0, -10.0, 0.0],
+        [10.0, -10.0, 0.0],
+        [10.0, 10.0, 0.0],
+        [-10.0, 10.0, 0.0],
+    ]);
+    let idx = bin.indices_u32(&[0, 1, 2, 0, 2, 3]);
+    let mut light_node = node;
+    light_node["extensions"] = json!({"KHR_lights_punctual": {"light": 0}});
+    let doc = json!({
+        "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_specular"],
+        "extensions": {"KHR_lights_punctual": {"lights": [light]}},
+        "scenes": [{"nodes": [0, 1, 2]}],
+        "nodes": [
+            {"mesh": 0},
+            {"camera": 0, "translation": [0.0, 0.0, 3.0]},
+            light_node
+        ],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.5, "znear": 0.1}}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": pos}, "indices": idx, "material": 0}]}],
+        "materials": [{
+            "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "metallicFactor": 0.0},
+            "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}
+        }],
+    });
+    let path = dir.join(name);
+    write(&path, doc, bin, Form::External);
+    path
+}
+
+/// The plane point each pixel centre of a `n` x `n` image from `scene`'s camera sees.
+fn plane_points(scene: &Scene, n: u32) -> Vec<Vec3> {
+    let c = scene.camera;
+    let half = (c.fov_y_deg.to_radians() * 0.5).tan();
+    let mut out = Vec::new();
+    for y in 0..n {
+        for x in 0..n {
+            // Camera at height 3 looking down -z with +y up: image x along +x, rows down -y.
+            let sx = ((x as f32 + 0.5) / n as f32 * 2.0 - 1.0) * half;
+            let sy = (1.0 - (y as f32 + 0.5) / n as f32 * 2.0) * half;
+            out.push(Vec3::new(sx * 3.0, sy * 3.0, 0.0));
+        }
+    }
+    out
+}
+
+#[test]
+fn punctual_lights_light_a_plane_as_the_inverse_square_law_says() {
+    use clustray::render::Layer;
+    use clustray::scene::PunctualKind;
+    let dir = tmpdir("gltf_punctual");
+    let lpw = clustray::scene::gltf::LUMENS_PER_WATT;
+    // Point: 2 W/sr (as 2 x 683 cd) at height 1. Spot: the same, cone 20-30 degrees, pointing
+    // down. Directional: 3 W/m^2 (as lux) from 45 degrees (node turned about +x).
+    let cases = [
+        (
+            "point.gltf",
+            json!({"type": "point", "intensity": 2.0 * lpw}),
+            json!({"translation": [0.0, 0.0, 1.0]}),
+        ),
+        (
+            "spot.gltf",
+            json!({"type": "spot", "intensity": 2.0 * lpw, "spot": {"innerConeAngle": 20f32.to_radians(), "outerConeAngle": 30f32.to_radians()}}),
+            json!({"translation": [0.0, 0.0, 1.0]}),
+        ),
+        (
+            "sun.gltf",
+            json!({"type": "directional", "intensity": 3.0 * lpw}),
+            json!({"rotation": [(std::f32::consts::PI / 8.0).sin(), 0.0, 0.0, (std::f32::consts::PI / 8.0).cos()]}),
+        ),
+    ];
+    let n = 24u32;
+    for (name, light, node) in cases {
+        let s = load(&lit_plane(&dir, name, light, node)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.punctual_lights.len(), 1, "{name}");
+        let l = s.punctual_lights[0];
+        assert!(
+            (l.intensity - Vec3::splat(if name == "sun.gltf" { 3.0 } else { 2.0 }))
+                .abs()
+                .max_element()
+                < 1e-5
+        );
+        let be = common::embree(&s, EmbreeMode::Auto);
+        let settings = RenderSettings {
+            width: n,
+            height: n,
+            spp: 64,
+            max_depth: 3,
+            order: Order::Clustered,
+            ..Default::default()
+        };
+        let film = render(&s, &be, &settings, &mut Control::default())
+            .unwrap()
+            .0;
+        let direct = film.layer_mean(Layer::Direct);
+        let beauty = film.beauty_mean();
+        let mut checked = 0;
+        for (i, p) in plane_points(&s, n).into_iter().enumerate() {
+            // Irradiance E at p, then L = albedo / pi * E.
+            let e = match l.kind {
+                PunctualKind::Directional { towards } => 3.0 * towards.z.max(0.0),
+                PunctualKind::Point { position } | PunctualKind::Spot { position, .. } => {
+                    let d = position - p;
+                    let i_dir = l.intensity_towards(-d.normalize()).x;
+                    i_dir * d.z / d.length().powi(3)
+                }
+            };
+            let want = 0.5 / std::f32::consts::PI * e;
+            let got = direct[i].x;
+            // Pixel jitter moves the point within its pixel (up to 5% change across one where
+            // the light falls off fastest; the mean of 64 jittered samples is within 2%); the
+            // spot's edge, where the fall-off is steep, is left out.
+            let r = (p.x * p.x + p.y * p.y).sqrt();
+            let on_edge = name == "spot.gltf"
+                && (r > 20f32.to_radians().tan() * 0.95 && r < 30f32.to_radians().tan() * 1.05);
+            if on_edge {
+                continue;
+            }
+            checked += 1;
+            assert!(
+                (got - want).abs() <= 0.02 * want + 1e-4,
+                "{name} pixel {i} at {p}: {got} vs {want}"
+            );
+            // Only the plane: all light is direct.
+            assert!((beauty[i] - direct[i]).abs().max_element() < 1e-6);
+        }
+        assert!(checked > 300, "{name}: {checked} pixels checked");
+    }
+}

@@ -72,6 +72,7 @@ fn white_furnace_converges_to_closed_form() {
             fov_y_deg: 60.0,
         },
         sky: clustray::sky::Sky::black(),
+        punctual_lights: vec![],
         warnings: vec![],
     };
     let s = RenderSettings {

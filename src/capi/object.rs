@@ -441,6 +441,7 @@ pub(crate) fn scene_from_arrays(positions: &[f32], indices: &[u32]) -> Result<Sc
         materials: vec![Material::default_grey()],
         camera,
         sky: crate::sky::Sky::constant(Vec3::ONE),
+        punctual_lights: Vec::new(),
         warnings: Vec::new(),
     })
 }

@@ -251,7 +251,10 @@ fn render_with(a: &RenderArgs, job: &Job) -> Result<(), CliError> {
     let Built { backend, bvh_isa } =
         clustray::backend::build(&scene, job.backend, quality).map_err(CliError::from_lib)?;
     let build_s = t_build.elapsed().as_secs_f64();
-    if scene.emissive_triangles().is_empty() && scene.sky.is_black() && super::distribute::is_root()
+    if scene.emissive_triangles().is_empty()
+        && scene.punctual_lights.is_empty()
+        && scene.sky.is_black()
+        && super::distribute::is_root()
     {
         eprintln!(
             "clustray: warning: {}: no emitter and a black sky: the image will be black",

@@ -1,10 +1,12 @@
-//! Emissive triangles as area lights, sampled in proportion to power (area x max emission).
+//! The lights next-event estimation samples: emissive triangles as area lights, sampled in
+//! proportion to power (area x max emission), the scene's punctual lights (points, spots,
+//! directional: delta lights, chosen against the triangles by power), and the sky.
 
 use super::bsdf;
 use super::offset::offset_origin;
 use super::sampler::VertexSamples;
 use crate::ray::Ray;
-use crate::scene::{Material, Scene};
+use crate::scene::{Material, PunctualKind, PunctualLight, Scene};
 use glam::Vec3;
 
 /// A point sampled on an emitter, seen from a shading point.
@@ -40,6 +42,11 @@ pub struct Lights {
     tris: Vec<u32>,
     cdf: Vec<f32>,
     emitters: Vec<Emitter>,
+    /// Punctual lights, their power CDF, and the probability of picking one of them rather
+    /// than a triangle (0 without any: the triangles' numbers are then untouched).
+    punctual: Vec<PunctualLight>,
+    punctual_cdf: Vec<f32>,
+    p_punctual: f32,
     sky: crate::sky::Sky,
     p_sky: f32,
 }
@@ -91,23 +98,58 @@ impl Lights {
         // sampling it uniformly would add noise; a map or a sun is sampled.
         let sampled_sky = !sky.is_black()
             && (sky.sun().is_some() || matches!(sky.background(), crate::sky::Background::Map(_)));
-        let p_sky = match (tris.is_empty(), sampled_sky) {
+        // Punctual lights against the triangles by power (a triangle emits pi A L).
+        let punctual = scene.punctual_lights.clone();
+        let (punctual_cdf, p_punctual) = if punctual.is_empty() {
+            (Vec::new(), 0.0)
+        } else {
+            let radius = 0.5 * scene.mesh.bounds().extent().length();
+            let powers: Vec<f64> = punctual
+                .iter()
+                .map(|l| f64::from(l.power(radius)))
+                .collect();
+            let sum: f64 = powers.iter().sum();
+            let mut acc = 0.0f64;
+            let cdf = powers
+                .iter()
+                .map(|p| {
+                    acc += p;
+                    if sum > 0.0 {
+                        (acc / sum) as f32
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            let tri_power = std::f64::consts::PI * total;
+            let p = if tris.is_empty() || !(tri_power > 0.0) {
+                1.0
+            } else {
+                (sum / (sum + tri_power)) as f32
+            };
+            (cdf, p)
+        };
+        let local = !tris.is_empty() || !punctual.is_empty();
+        let p_sky = match (local, sampled_sky) {
             (_, false) => 0.0,
-            (true, true) => 1.0,
-            (false, true) => 0.5,
+            (false, true) => 1.0,
+            (true, true) => 0.5,
         };
         Lights {
             tris,
             cdf,
             emitters,
+            punctual,
+            punctual_cdf,
+            p_punctual,
             sky: sky.clone(),
             p_sky,
         }
     }
 
-    /// True if the scene has no emissive triangle and a black sky.
+    /// True if the scene has no emissive triangle, no punctual light and a black sky.
     pub fn is_empty(&self) -> bool {
-        self.tris.is_empty() && self.p_sky == 0.0
+        self.tris.is_empty() && self.punctual.is_empty() && self.p_sky == 0.0
     }
 
     /// The probability with which next-event estimation samples the sky.
@@ -132,7 +174,7 @@ impl Lights {
     /// does not emit).
     pub fn pdf_area(&self, t: u32) -> f32 {
         match self.tris.binary_search(&t) {
-            Ok(i) => self.emitters[i].pdf_area * (1.0 - self.p_sky),
+            Ok(i) => self.emitters[i].pdf_area * (1.0 - self.p_sky) * (1.0 - self.p_punctual),
             Err(_) => 0.0,
         }
     }
@@ -218,11 +260,29 @@ pub fn next_event(
             delta: sk.is_delta,
         });
     }
-    let u_pick = if p_sky > 0.0 {
+    let mut u_pick = if p_sky > 0.0 {
         (u.light_pick - p_sky) / (1.0 - p_sky)
     } else {
         u.light_pick
     };
+    let p_punctual = lights.p_punctual;
+    if p_punctual > 0.0 {
+        if u_pick < p_punctual {
+            let u = u_pick / p_punctual;
+            let last = lights.punctual.len() - 1;
+            let i = lights.punctual_cdf.partition_point(|&c| c <= u).min(last);
+            let prob = (lights.punctual_cdf[i]
+                - if i == 0 {
+                    0.0
+                } else {
+                    lights.punctual_cdf[i - 1]
+                })
+                * p_punctual
+                * (1.0 - p_sky);
+            return punctual_event(&lights.punctual[i], prob, mat, p, wo, ns, ng);
+        }
+        u_pick = (u_pick - p_punctual) / (1.0 - p_punctual);
+    }
     let ls = lights.sample(u_pick, u.light_uv[0], u.light_uv[1])?;
     let d = ls.point - p;
     let dist2 = d.length_squared();
@@ -245,5 +305,55 @@ pub fn next_event(
         light_pdf,
         radiance: ls.radiance,
         delta: false,
+    })
+}
+
+/// Next-event estimation towards punctual light `l`, picked with probability `prob`: a delta
+/// light (`radiance` is the irradiance it brings at `p`, `light_pdf` that probability).
+#[inline]
+fn punctual_event(
+    l: &PunctualLight,
+    prob: f32,
+    mat: &Material,
+    p: Vec3,
+    wo: Vec3,
+    ns: Vec3,
+    ng: Vec3,
+) -> Option<NextEvent> {
+    if !(prob > 0.0) {
+        return None;
+    }
+    let org = offset_origin(p, ng);
+    let (wi, irradiance, ray) = match l.kind {
+        PunctualKind::Directional { towards } => (
+            towards,
+            l.intensity,
+            Ray::new(org, towards, 0.0, f32::INFINITY, 0),
+        ),
+        PunctualKind::Point { position } | PunctualKind::Spot { position, .. } => {
+            let d = position - p;
+            let dist2 = d.length_squared();
+            if !(dist2 > 0.0) {
+                return None;
+            }
+            let wi = d / dist2.sqrt();
+            let e = l.intensity_towards(-wi) / dist2;
+            (wi, e, Ray::new(org, position - org, 0.0, 1.0 - 1e-4, 0))
+        }
+    };
+    if !(wi.dot(ng) > 0.0 && irradiance.max_element() > 0.0) {
+        return None;
+    }
+    let (f, bsdf_pdf) = bsdf::eval(mat, wo, wi, ns);
+    if !(f.max_element() > 0.0) {
+        return None;
+    }
+    Some(NextEvent {
+        ray,
+        f,
+        bsdf_pdf,
+        light_pdf: prob,
+        radiance: irradiance,
+        delta: true,
     })
 }

@@ -34,7 +34,10 @@
 //!   * `KHR_texture_transform`: the base colour texture's transform is applied to the
 //!     texture coordinates of the primitives using the material (its other textures are
 //!     expected to share it; a warning where they do not);
-//! - `KHR_lights_punctual` lights are not rendered yet: one warning names how many.
+//! - `KHR_lights_punctual` lights: points, spots (glTF's cone falloff) and directional lights,
+//!   placed by their nodes, their photometric intensities (cd, lux) divided by
+//!   [`LUMENS_PER_WATT`] into clustray's W/sr and W/m^2; `range` is ignored (physical
+//!   inverse-square falloff, as the extension allows).
 //!
 //! An extension the file *requires* that is not read is an error naming it; one it only uses
 //! is a warning. Other problems (bad JSON, out-of-range indices, buffers that cannot be read)
@@ -44,6 +47,7 @@ use super::load::{finish_scene, triangle_limit};
 use super::texture::{MapOptions, MaterialTextures, Texture, TextureMap};
 use super::texture_name::find_texture;
 use super::{CameraDesc, LoadOptions, Material, MaterialKind, Mesh, Scene, SceneError};
+use super::{PunctualKind, PunctualLight};
 use super::{Warning, WarningKind};
 use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
@@ -197,10 +201,11 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
         Option<(usize, [u32; 6])>,
     );
     let mut shared_vertices: HashMap<VertexKey, u32> = HashMap::new();
-    let (mut skinned, mut morphed, mut lights) = (0usize, 0usize, 0usize);
+    let (mut skinned, mut morphed) = (0usize, 0usize);
+    let mut punctual = Vec::new();
     for (node, world) in &placed {
-        if node.light().is_some() {
-            lights += 1;
+        if let Some(light) = node.light() {
+            punctual.push(punctual_light(path, &document, &light, world)?);
         }
         let Some(m) = node.mesh() else { continue };
         if node.skin().is_some() {
@@ -383,15 +388,6 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             ),
         );
     }
-    if lights > 0 {
-        warn(
-            &mut warnings,
-            WarningKind::UnsupportedStatement,
-            format!(
-                "{lights} KHR_lights_punctual light(s) not rendered (clustray renders emissive triangles, the sky and the sun; use --sun for a directional light)"
-            ),
-        );
-    }
     if mesh.indices.is_empty() {
         return Err(SceneError::Empty {
             path: path.to_path_buf(),
@@ -403,7 +399,82 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
         });
     }
     let camera = pick_camera(path, &placed, opts.camera.as_deref(), &mut warnings)?;
-    finish_scene(path, mesh, materials, camera, warnings, opts)
+    finish_scene(path, mesh, materials, camera, punctual, warnings, opts)
+}
+
+/// Lumens per watt: KHR_lights_punctual's photometric units (candela for points and spots,
+/// lux for directional lights) to clustray's radiometric ones (W/sr, W/m^2), the conversion
+/// Blender's glTF importer makes by default.
+pub const LUMENS_PER_WATT: f32 = 683.0;
+
+/// A `KHR_lights_punctual` light placed by its node's world transform (it shines along the
+/// node's -z).
+fn punctual_light(
+    path: &Path,
+    doc: &gltf::Document,
+    light: &gltf::khr_lights_punctual::Light,
+    world: &Mat4,
+) -> Result<PunctualLight, SceneError> {
+    use gltf::json::extensions::scene::khr_lights_punctual::Type;
+    use gltf::json::validation::Checked;
+    let what = label("light", light.name(), light.index());
+    // The crate's `kind()` unwraps these two: checked here first.
+    let raw = doc
+        .as_json()
+        .extensions
+        .as_ref()
+        .and_then(|e| e.khr_lights_punctual.as_ref())
+        .and_then(|l| l.lights.get(light.index()));
+    match raw.map(|r| (&r.type_, r.spot.is_some())) {
+        Some((Checked::Valid(Type::Spot), false)) => {
+            return Err(err(
+                path,
+                format!("{what}: a spot without its 'spot' cone angles"),
+            ))
+        }
+        Some((Checked::Valid(_), _)) => {}
+        _ => return Err(err(path, format!("{what}: no valid 'type'"))),
+    }
+    let intensity = light.intensity();
+    if !(intensity.is_finite() && intensity >= 0.0) {
+        return Err(err(
+            path,
+            format!("{what}: intensity {intensity} must be finite and >= 0"),
+        ));
+    }
+    let color = Vec3::from(light.color()).max(Vec3::ZERO);
+    let radiometric = color * (intensity / LUMENS_PER_WATT);
+    let position = world.transform_point3(Vec3::ZERO);
+    let axis = world.transform_vector3(-Vec3::Z).normalize_or_zero();
+    if axis == Vec3::ZERO && !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point) {
+        return Err(err(
+            path,
+            format!("{what}: its node's transform is singular"),
+        ));
+    }
+    let kind = match light.kind() {
+        gltf::khr_lights_punctual::Kind::Point => PunctualKind::Point { position },
+        gltf::khr_lights_punctual::Kind::Directional => {
+            PunctualKind::Directional { towards: -axis }
+        }
+        gltf::khr_lights_punctual::Kind::Spot {
+            inner_cone_angle,
+            outer_cone_angle,
+        } => {
+            let outer = outer_cone_angle.clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let inner = inner_cone_angle.clamp(0.0, outer);
+            PunctualKind::Spot {
+                position,
+                direction: axis,
+                cos_inner: inner.cos(),
+                cos_outer: outer.cos(),
+            }
+        }
+    };
+    Ok(PunctualLight {
+        kind,
+        intensity: radiometric,
+    })
 }
 
 /// Appends `triangles` (indices relative to vertex `base`) of material `material_id`, reversed

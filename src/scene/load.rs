@@ -589,17 +589,18 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             reason,
         });
     }
-    finish_scene(path, mesh, mats, None, warnings, opts)
+    finish_scene(path, mesh, mats, None, Vec::new(), warnings, opts)
 }
 
 /// The steps every scene format ends with, so that one rule holds for all: the camera (the
 /// file's own, else one framing the bounds) with the sidecar's keys over it, the sky (the
-/// caller's, else the sidecar's), and the no-light warning.
+/// caller's, else the sidecar's), the file's punctual lights, and the no-light warning.
 pub(super) fn finish_scene(
     path: &Path,
     mesh: super::Mesh,
     materials: Vec<Material>,
     file_camera: Option<CameraDesc>,
+    punctual_lights: Vec<super::PunctualLight>,
     warnings: Vec<Warning>,
     opts: &LoadOptions,
 ) -> Result<Scene, SceneError> {
@@ -640,9 +641,10 @@ pub(super) fn finish_scene(
         materials,
         camera,
         sky: sky.unwrap_or_default(),
+        punctual_lights,
         warnings,
     };
-    if scene.sky.is_black() && !has_emitter(&scene) {
+    if scene.sky.is_black() && scene.punctual_lights.is_empty() && !has_emitter(&scene) {
         scene.warnings.push(Warning::new(
             WarningKind::NoLight,
             path,

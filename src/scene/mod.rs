@@ -11,6 +11,7 @@ mod material;
 mod mesh;
 mod obj;
 mod parse_error;
+pub mod punctual;
 mod sidecar;
 pub mod texture;
 mod texture_name;
@@ -22,6 +23,7 @@ pub use load::{load_obj, load_scene, LoadOptions, SceneError};
 pub use material::{Material, MaterialKind};
 pub use mesh::{Aabb, Mesh};
 pub use parse_error::ParseError;
+pub use punctual::{PunctualKind, PunctualLight};
 pub use sidecar::{Sidecar, SidecarEnvmap, SidecarError, SidecarSun};
 pub use texture::{MaterialTextures, Texture, TextureError, TextureMap};
 pub use warning::{Warning, WarningKind};
@@ -40,6 +42,8 @@ pub struct Scene {
     /// Light from directions that hit nothing: constant or environment-map background, and
     /// an optional sun.
     pub sky: Sky,
+    /// Lights of no size (glTF's `KHR_lights_punctual`): points, spots, directional lights.
+    pub punctual_lights: Vec<PunctualLight>,
     /// Warnings collected while loading (unsupported MTL statements, missing MTL...), in the
     /// order they were found.
     pub warnings: Vec<Warning>,

@@ -5,7 +5,9 @@
 //! them is a compile error here rather than a value silently left out of the message.
 
 use clustray::render::{DepthStats, RenderStats};
-use clustray::scene::{CameraDesc, Material, MaterialKind, Mesh, Scene};
+use clustray::scene::{
+    CameraDesc, Material, MaterialKind, Mesh, PunctualKind, PunctualLight, Scene,
+};
 use clustray::sky::{Background, BackgroundSpec, EnvMapSpec, Sky, SkySpec, SunSpec};
 use glam::Vec3;
 use std::path::Path;
@@ -178,6 +180,7 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
         materials,
         camera,
         sky: _, // sent as its description: `put_sky`
+        punctual_lights,
         warnings: _,
     } = scene;
     let Mesh {
@@ -238,6 +241,25 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
     }
     textures::put(w, materials)?;
     camera.put(w);
+    w.u64(punctual_lights.len() as u64);
+    for l in punctual_lights {
+        let (code, a, b, c) = match l.kind {
+            PunctualKind::Point { position } => (0, position, Vec3::ZERO, [0.0; 2]),
+            PunctualKind::Spot {
+                position,
+                direction,
+                cos_inner,
+                cos_outer,
+            } => (1, position, direction, [cos_inner, cos_outer]),
+            PunctualKind::Directional { towards } => (2, towards, Vec3::ZERO, [0.0; 2]),
+        };
+        w.u8(code);
+        w.vec3(a);
+        w.vec3(b);
+        w.f32(c[0]);
+        w.f32(c[1]);
+        w.vec3(l.intensity);
+    }
     Ok(())
 }
 
@@ -283,6 +305,27 @@ pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
     }
     textures::get(r, &mut materials)?;
     let camera = CameraDesc::get(r)?;
+    let n = r.count(1)?;
+    let mut punctual_lights = Vec::with_capacity(n);
+    for _ in 0..n {
+        let code = r.u8()?;
+        let (a, b, ci, co) = (r.vec3()?, r.vec3()?, r.f32()?, r.f32()?);
+        let kind = match code {
+            0 => PunctualKind::Point { position: a },
+            1 => PunctualKind::Spot {
+                position: a,
+                direction: b,
+                cos_inner: ci,
+                cos_outer: co,
+            },
+            2 => PunctualKind::Directional { towards: a },
+            _ => return Err("bad punctual light kind from rank 0".into()),
+        };
+        punctual_lights.push(PunctualLight {
+            kind,
+            intensity: r.vec3()?,
+        });
+    }
     // The renderer indexes materials and vertices without checks: refuse what would not index.
     let nv = positions.len() as u64;
     if indices.iter().flatten().any(|&i| u64::from(i) >= nv)
@@ -304,6 +347,7 @@ pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
         materials,
         camera,
         sky: Sky::black(), // the caller builds it: `get_sky`
+        punctual_lights,
         warnings: Vec::new(),
     })
 }
@@ -568,6 +612,29 @@ mod tests {
         assert!(scene.mesh.uvs.is_some());
         assert!(scene.materials.iter().any(|m| m.textures.alpha.is_some()));
         scene.warnings.clear();
+        // Punctual lights (glTF) and a metallic-roughness material travel too.
+        scene.punctual_lights = vec![
+            PunctualLight {
+                kind: PunctualKind::Spot {
+                    position: Vec3::new(1.0, 2.0, 3.0),
+                    direction: -Vec3::Y,
+                    cos_inner: 0.9,
+                    cos_outer: 0.8,
+                },
+                intensity: Vec3::new(4.0, 5.0, 6.0),
+            },
+            PunctualLight {
+                kind: PunctualKind::Directional { towards: Vec3::Z },
+                intensity: Vec3::ONE,
+            },
+        ];
+        scene.materials.push(Material::metallic_roughness(
+            "m",
+            Vec3::splat(0.3),
+            0.7,
+            0.2,
+            1.4,
+        ));
         let spec = SkySpec {
             background: BackgroundSpec::Constant(Vec3::new(0.25, 0.5, 1.0)),
             sun: Some(SunSpec {
