@@ -115,3 +115,39 @@ fn bad_parameters_exit_2() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
     }
 }
+
+#[test]
+fn bench_render_reports_the_build_quality_it_was_given_and_identical_images() {
+    for (flag, want) in [(None, "high"), (Some("low"), "low")] {
+        let mut args = vec![
+            "bench",
+            SCENE,
+            "--render",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--spp",
+            "1",
+            "--reps",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+            "-q",
+        ];
+        if let Some(q) = flag {
+            args.extend(["--build-quality", q]);
+        }
+        let out = clustray().args(&args).output().unwrap();
+        let v = stdout_json(&out);
+        let reports = v
+            .as_array()
+            .expect("one report per backend and thread count");
+        assert!(!reports.is_empty());
+        for r in reports {
+            assert_eq!(r["build_quality"], want, "{flag:?}: {r}");
+            assert_eq!(r["images_identical"], true, "{r}");
+        }
+    }
+}

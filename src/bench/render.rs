@@ -53,6 +53,10 @@ pub struct RenderBenchReport {
     pub triangles: usize,
     /// Backend name.
     pub backend: String,
+    /// Acceleration-structure build quality (`low`, `medium`, `high`; empty when the report's
+    /// maker did not say).
+    #[serde(default)]
+    pub build_quality: String,
     /// Worker threads.
     pub threads: usize,
     /// Image width.
@@ -213,6 +217,7 @@ pub fn bench_renders(
         scene: String::new(),
         triangles: scene.mesh.triangle_count(),
         backend: backend.name().to_string(),
+        build_quality: String::new(), // the caller built the backend: it says
         threads: rayon::current_num_threads(),
         width: settings.width,
         height: settings.height,

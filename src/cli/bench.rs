@@ -526,15 +526,18 @@ fn bench_render(
     };
     base.validate().map_err(CliError::setting)?;
     let (scene, _) = load_bench_scene(a, path)?;
+    // `--build-quality`, else high, as the stored-ray benchmark.
+    let quality = super::render::parse_build_quality(a.build_quality.as_deref())?
+        .unwrap_or(BuildQuality::High);
     let mut reports = Vec::new();
     for &kind in backends {
         // The Embree device starts outside the timed build, as it always has.
         let factory = Factory::new(kind.choice()).map_err(CliError::from_lib)?;
         let t = Instant::now();
-        // At high quality, with the scene's alpha cut-outs: the renders timed are the ones
-        // `clustray render` makes (before, the cut-outs were left out here).
+        // With the scene's alpha cut-outs: the renders timed are the ones `clustray render`
+        // makes.
         let backend = factory
-            .build(&scene, BuildQuality::High)
+            .build(&scene, quality)
             .map_err(CliError::from_lib)?
             .backend;
         let shape = match kind {
@@ -568,6 +571,7 @@ fn bench_render(
                 })
                 .map_err(CliError::from_lib)?;
             r.scene = path.display().to_string();
+            r.build_quality = quality.as_str().to_string();
             if !a.json {
                 print!("{}", r.table());
             }
