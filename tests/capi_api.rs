@@ -1286,3 +1286,89 @@ fn scene_new_from_file_reads_gltf_as_the_obj_and_from_obj_reads_only_obj() {
     std::mem::forget(none);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// One camera rule for every front end: an up vector along the view is refused by the
+/// library's `render`, the C ABI, the command line's flags and its sidecar, each with the same
+/// message after the name its front end gives the field.
+#[test]
+fn every_front_end_refuses_an_up_vector_along_the_view_with_the_same_message() {
+    use clustray::render::{render, Control, RenderSettings};
+    let rule = "0,1,0 is parallel to the view direction 0,1,0";
+    let cornell = common::cornell();
+    let mut cam = cornell.camera;
+    cam.target = cam.position + glam::Vec3::Y;
+    cam.up = glam::Vec3::Y;
+    // The library.
+    let be = common::embree(&cornell, clustray::backend::embree::EmbreeMode::Auto);
+    let s = RenderSettings {
+        width: 8,
+        height: 8,
+        spp: 1,
+        camera: Some(cam),
+        ..Default::default()
+    };
+    let e = render(&cornell, &be, &s, &mut Control::default()).unwrap_err();
+    assert_eq!(e.to_string(), format!("camera.up {rule}"));
+    // The C ABI.
+    let dev = Device::new(CLUSTRAY_BACKEND_EMBREE, 1);
+    let scene = Scene::obj(&dev, &cornell_path());
+    let mut o = small_render(CLUSTRAY_ORDER_CLUSTERED);
+    o.use_camera = 1;
+    o.camera.position = cam.position.to_array();
+    o.camera.target = cam.target.to_array();
+    o.camera.up = cam.up.to_array();
+    let mut rgba = vec![0f32; (o.width * o.height * 4) as usize];
+    // SAFETY: the buffer holds width x height x 4 floats.
+    let code = unsafe { scene.render_into(&o, &mut rgba) };
+    assert_eq!(code, CLUSTRAY_ERROR_INVALID_ARGUMENT);
+    assert_eq!(last_message(), format!("camera.up {rule}"));
+    // The command line: flags, and the same camera from a sidecar.
+    let dir = std::env::temp_dir().join(format!("clustray-camera-rule-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_png = dir.join("x.png");
+    let p = cam.position;
+    let t = cam.target;
+    let run = |obj: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "render",
+            obj.to_str().unwrap(),
+            "--out",
+            out_png.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_clustray"))
+            .args(&args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let target = format!("{},{},{}", t.x, t.y, t.z);
+    let (code, err) = run(
+        &cornell_path(),
+        &["--camera-target", &target, "--camera-up", "0,1,0"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains(&format!("clustray: error: --camera-up {rule}")),
+        "{err}"
+    );
+    for f in ["cornell-box.obj", "cornell-box.mtl"] {
+        std::fs::copy(common::root().join("scenes").join(f), dir.join(f)).unwrap();
+    }
+    std::fs::write(
+        dir.join("cornell-box.toml"),
+        format!(
+            "[camera]\nposition = [{}, {}, {}]\ntarget = [{}, {}, {}]\nup = [0.0, 1.0, 0.0]\n",
+            p.x, p.y, p.z, t.x, t.y, t.z
+        ),
+    )
+    .unwrap();
+    let (code, err) = run(&dir.join("cornell-box.obj"), &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains(&format!("--camera-up {rule}")), "{err}");
+    assert!(!out_png.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

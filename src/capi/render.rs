@@ -34,39 +34,24 @@ pub(crate) const DEFAULT_RENDER_OPTIONS: clustray_render_options = clustray_rend
     cancel: std::ptr::null(),
 };
 
-/// A validated camera from the C struct.
+/// A validated camera from the C struct: [`CameraDesc::check`], the rule every front end
+/// applies, its fields named as the struct's (`camera.fov_y_deg` for the field of view).
 fn camera_from(c: &clustray_camera) -> Result<CameraDesc, Error> {
-    let v = |a: [f32; 3], what: &str| {
-        let v = Vec3::from(a);
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(Error::invalid(format!("camera.{what} {a:?} is not finite")))
-        }
-    };
-    let position = v(c.position, "position")?;
-    let target = v(c.target, "target")?;
-    let up = v(c.up, "up")?;
-    if position == target {
-        return Err(Error::invalid(
-            "camera.target must differ from camera.position",
-        ));
-    }
-    if up == Vec3::ZERO {
-        return Err(Error::invalid("camera.up must not be zero"));
-    }
-    if !(c.fov_y_deg > 0.0 && c.fov_y_deg < 180.0) {
-        return Err(Error::invalid(format!(
-            "camera.fov_y_deg = {} must lie in (0, 180) degrees",
-            c.fov_y_deg
-        )));
-    }
-    Ok(CameraDesc {
-        position,
-        target,
-        up,
+    let desc = CameraDesc {
+        position: Vec3::from(c.position),
+        target: Vec3::from(c.target),
+        up: Vec3::from(c.up),
         fov_y_deg: c.fov_y_deg,
-    })
+    };
+    desc.check().map_err(|e| {
+        let field = if e.setting == "camera.fov" {
+            "camera.fov_y_deg"
+        } else {
+            e.setting
+        };
+        Error::invalid(e.message_with(field))
+    })?;
+    Ok(desc)
 }
 
 /// Renders `scene` with `o` into `rgba` (and `layers`, `aovs`), all possibly uninitialised.

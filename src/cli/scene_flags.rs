@@ -269,7 +269,7 @@ impl SceneFlags {
 
 impl CameraFlags {
     /// `desc` (the sidecar's camera, or the one framing the scene) with the flags applied;
-    /// refuses a camera with no view direction or an up vector along it.
+    /// refuses what [`CameraDesc::check`] refuses (no view direction, an up vector along it).
     pub fn apply(&self, mut desc: CameraDesc) -> Result<CameraDesc, CliError> {
         if let Some(p) = self.position {
             desc.position = p;
@@ -283,24 +283,16 @@ impl CameraFlags {
         if let Some(f) = self.fov {
             desc.fov_y_deg = f;
         }
-        let forward = desc.target - desc.position;
-        if !forward.is_finite() || forward.length_squared() == 0.0 {
-            return Err(CliError::usage(format!(
-                "camera position and target are the same point ({}): set --camera-position or --camera-target",
-                desc.position
-            )));
-        }
-        let sin = forward
-            .normalize()
-            .cross(desc.up.normalize_or_zero())
-            .length();
-        if sin.is_nan() || sin <= 1e-6 {
-            return Err(CliError::usage(format!(
-                "camera up {} is parallel to the view direction {}: set --camera-up",
-                desc.up,
-                forward.normalize()
-            )));
-        }
+        // The library's one camera rule, its fields spelled as the flags that set them.
+        desc.check().map_err(|e| {
+            let flag = match e.setting {
+                "camera.position" => "--camera-position",
+                "camera.target" => "--camera-target",
+                "camera.up" => "--camera-up",
+                _ => "--fov",
+            };
+            CliError::usage(e.message_with(flag))
+        })?;
         Ok(desc)
     }
 }

@@ -136,8 +136,10 @@ pub(super) fn render_range(
     };
     let s = &resolved;
     let per_pass = s.paths_per_pass()?;
+    let desc = s.camera.unwrap_or(scene.camera);
+    desc.check()?;
     let lights = Lights::new(scene, s.sky.as_ref().unwrap_or(&scene.sky));
-    let camera = Camera::new(&s.camera.unwrap_or(scene.camera), s.width, s.height);
+    let camera = Camera::new(&desc, s.width, s.height);
     let tiles = TileOrder::new(s.width, s.height);
     let spp = s.spp as u64;
     // Samples `base..end` of the render (global sample numbers seed the random numbers).
