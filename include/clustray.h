@@ -147,7 +147,8 @@ typedef struct clustray_sky {
     const char *envmap;
     // Rotation of the map about +y, degrees (default 0).
     float envmap_rotate_deg;
-    // Scale of the map's radiance, finite and positive; 0 (the default) means 1.
+    // Scale of the map's radiance, finite and non-negative (default 1; 0 makes the map black,
+    // as `--envmap-scale 0` and the sidecar's `envmap.scale = 0` do).
     float envmap_scale;
     // Direction towards the sun (need not be unit length; must be non-zero when the sun is on).
     float sun_direction[3];
@@ -476,7 +477,8 @@ clustray_error clustray_render(const struct clustray_scene *scene,
                                float *aovs,
                                size_t aovs_len);
 
-// Fills `*sky` with the default sky: black, no environment map, no sun.
+// Fills `*sky` with the default sky: black, no environment map (its scale 1 once one is
+// set), no sun.
 //
 // Errors: `NULL_ARGUMENT`.
 //

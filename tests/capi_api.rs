@@ -1155,6 +1155,10 @@ fn bad_skies_are_reported_and_make_no_scene() {
         let (code, msg) = relit(&scene, &sky).err().expect("bad sky accepted");
         assert_eq!(code, CLUSTRAY_ERROR_INVALID_ARGUMENT, "{msg}");
         assert!(msg.contains(field), "{field}: {msg}");
+        if field == "envmap_scale" {
+            // The library's rule, as `--envmap-scale -2` and the sidecar say it.
+            assert_eq!(msg, "sky.envmap_scale = -2 must be finite and non-negative");
+        }
     }
 }
 

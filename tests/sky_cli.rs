@@ -333,6 +333,20 @@ fn bad_flags_exit_2_with_one_line_naming_flag_and_value() {
             vec!["--envmap-scale", "2"],
             &["--envmap-scale", "environment map"],
         ),
+        // The library's rule, as the C ABI and the sidecar say it (`sky.envmap_scale = -2
+        // must be...`, `envmap.scale = -2 must be...`).
+        (
+            vec![
+                "--envmap",
+                concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/tests/data/reference/cornell-box-mitsuba.exr"
+                ),
+                "--envmap-scale",
+                "-2",
+            ],
+            &["--envmap-scale -2 must be finite and non-negative"],
+        ),
         (
             vec!["--environment", "1,1,1", "--envmap", "/x.hdr"],
             &["--environment", "--envmap"],

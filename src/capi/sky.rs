@@ -12,7 +12,7 @@ pub(crate) const DEFAULT_SKY: clustray_sky = clustray_sky {
     environment: [0.0; 3],
     envmap: std::ptr::null(),
     envmap_rotate_deg: 0.0,
-    envmap_scale: 0.0,
+    envmap_scale: 1.0,
     sun_direction: [0.0; 3],
     sun_irradiance: [0.0; 3],
     sun_angle_deg: 0.0,
@@ -28,27 +28,15 @@ unsafe fn sky_from(s: &clustray_sky) -> Result<Sky, Error> {
     } else {
         // SAFETY: non-NULL and NUL-terminated by the caller's contract.
         let bytes = unsafe { CStr::from_ptr(s.envmap) }.to_bytes();
-        if !s.envmap_rotate_deg.is_finite() {
-            return Err(Error::invalid(format!(
-                "sky.envmap_rotate_deg = {} is not finite",
-                s.envmap_rotate_deg
-            )));
-        }
-        let scale = if s.envmap_scale == 0.0 {
-            1.0
-        } else {
-            s.envmap_scale
-        };
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(Error::invalid(format!(
-                "sky.envmap_scale = {} must be finite and positive (0 means 1)",
-                s.envmap_scale
-            )));
-        }
+        // The rules every front end applies, checked before the map is read.
+        EnvMapSpec::check_rotate(s.envmap_rotate_deg)
+            .map_err(|e| Error::invalid(e.message_with("sky.envmap_rotate_deg =")))?;
+        EnvMapSpec::check_scale(s.envmap_scale)
+            .map_err(|e| Error::invalid(e.message_with("sky.envmap_scale =")))?;
         BackgroundSpec::Map(EnvMapSpec {
             file: path_from_bytes(bytes)?,
             rotate_deg: s.envmap_rotate_deg,
-            scale,
+            scale: s.envmap_scale,
         })
     };
     let irradiance = Vec3::from(s.sun_irradiance);
@@ -65,7 +53,8 @@ unsafe fn sky_from(s: &clustray_sky) -> Result<Sky, Error> {
     })
 }
 
-/// Fills `*sky` with the default sky: black, no environment map, no sun.
+/// Fills `*sky` with the default sky: black, no environment map (its scale 1 once one is
+/// set), no sun.
 ///
 /// Errors: `NULL_ARGUMENT`.
 ///

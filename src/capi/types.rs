@@ -168,7 +168,8 @@ pub struct clustray_sky {
     pub envmap: *const c_char,
     /// Rotation of the map about +y, degrees (default 0).
     pub envmap_rotate_deg: f32,
-    /// Scale of the map's radiance, finite and positive; 0 (the default) means 1.
+    /// Scale of the map's radiance, finite and non-negative (default 1; 0 makes the map black,
+    /// as `--envmap-scale 0` and the sidecar's `envmap.scale = 0` do).
     pub envmap_scale: f32,
     /// Direction towards the sun (need not be unit length; must be non-zero when the sun is on).
     pub sun_direction: [f32; 3],

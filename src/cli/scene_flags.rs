@@ -186,19 +186,13 @@ impl SceneFlags {
                 ));
             };
             if let Some(r) = self.envmap_rotate {
-                if !r.is_finite() {
-                    return Err(CliError::usage(format!(
-                        "--envmap-rotate {r}: must be finite"
-                    )));
-                }
+                EnvMapSpec::check_rotate(r)
+                    .map_err(|e| CliError::usage(e.message_with("--envmap-rotate")))?;
                 m.rotate_deg = r;
             }
             if let Some(s) = self.envmap_scale {
-                if !(s.is_finite() && s >= 0.0) {
-                    return Err(CliError::usage(format!(
-                        "--envmap-scale {s}: must be finite and non-negative"
-                    )));
-                }
+                EnvMapSpec::check_scale(s)
+                    .map_err(|e| CliError::usage(e.message_with("--envmap-scale")))?;
                 m.scale = s;
             }
         }

@@ -174,15 +174,13 @@ impl Sidecar {
             if m.file.as_os_str().is_empty() {
                 return Err(err("envmap.file is empty".to_string()));
             }
-            if m.rotate.is_some_and(|r| !r.is_finite()) {
-                return Err(err("envmap.rotate must be finite".to_string()));
+            if let Some(r) = m.rotate {
+                crate::sky::EnvMapSpec::check_rotate(r)
+                    .map_err(|e| err(e.message_with("envmap.rotate =")))?;
             }
             if let Some(s) = m.scale {
-                if !(s.is_finite() && s >= 0.0) {
-                    return Err(err(format!(
-                        "envmap.scale = {s} must be finite and non-negative"
-                    )));
-                }
+                crate::sky::EnvMapSpec::check_scale(s)
+                    .map_err(|e| err(e.message_with("envmap.scale =")))?;
             }
         }
         if let Some(sun) = &sc.sun {

@@ -116,13 +116,11 @@ impl EnvMap {
                 texels.len()
             )));
         }
-        if !(scale.is_finite() && scale >= 0.0) {
-            return Err(bad(format!(
-                "scale {scale} must be finite and non-negative"
-            )));
+        if let Err(e) = super::EnvMapSpec::check_scale(scale) {
+            return Err(bad(e.message_with("scale")));
         }
-        if !rotate_deg.is_finite() {
-            return Err(bad(format!("rotation {rotate_deg} must be finite")));
+        if let Err(e) = super::EnvMapSpec::check_rotate(rotate_deg) {
+            return Err(bad(e.message_with("rotation")));
         }
         if let Some(i) = texels
             .iter()

@@ -288,6 +288,37 @@ pub struct EnvMapSpec {
     pub scale: f32,
 }
 
+impl EnvMapSpec {
+    /// The one rule for a map's radiance scale, whichever front end gives it (flag, sidecar,
+    /// C ABI): finite and non-negative (0 makes the map black). The error's setting is
+    /// `envmap.scale`; each front end names it its own way
+    /// ([`SettingError::message_with`](crate::error::SettingError::message_with)).
+    pub fn check_scale(scale: f32) -> Result<(), crate::error::SettingError> {
+        if scale.is_finite() && scale >= 0.0 {
+            Ok(())
+        } else {
+            Err(crate::error::SettingError::new(
+                "envmap.scale",
+                scale,
+                "must be finite and non-negative",
+            ))
+        }
+    }
+
+    /// The one rule for a map's rotation: finite (setting `envmap.rotate`).
+    pub fn check_rotate(deg: f32) -> Result<(), crate::error::SettingError> {
+        if deg.is_finite() {
+            Ok(())
+        } else {
+            Err(crate::error::SettingError::new(
+                "envmap.rotate",
+                deg,
+                "must be finite",
+            ))
+        }
+    }
+}
+
 /// A sun to build.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SunSpec {
