@@ -1376,3 +1376,27 @@ fn every_front_end_refuses_an_up_vector_along_the_view_with_the_same_message() {
     assert!(!out_png.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// One thread-count rule: the C ABI's device and `--threads` refuse 5000 with the same
+/// message after their own name for the field.
+#[test]
+fn the_c_abi_and_the_command_line_refuse_too_many_threads_alike() {
+    let mut d = null_mut();
+    // SAFETY: valid out-pointer.
+    let code = unsafe { clustray_device_new(CLUSTRAY_BACKEND_EMBREE, 5000, &mut d) };
+    assert_eq!(code, CLUSTRAY_ERROR_INVALID_ARGUMENT);
+    assert!(d.is_null());
+    assert_eq!(last_message(), "threads = 5000 must be between 1 and 4096");
+    for cmd in ["render", "bench"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_clustray"))
+            .args([cmd, cornell_path().to_str().unwrap(), "--threads", "5000"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("clustray: error: --threads 5000 must be between 1 and 4096"),
+            "{cmd}: {err}"
+        );
+    }
+}

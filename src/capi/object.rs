@@ -24,7 +24,6 @@ const DEVICE_MAGIC: u64 = u64::from_le_bytes(*b"cryDEVIC");
 const SCENE_MAGIC: u64 = u64::from_le_bytes(*b"crySCENE");
 
 /// Most worker threads a device may ask for.
-const MAX_THREADS: u32 = 4096;
 
 /// A device: the backend choice and the worker threads every call on its scenes runs on.
 /// Opaque to C; safe to share between threads.
@@ -169,11 +168,14 @@ pub unsafe extern "C" fn clustray_device_new(
     guard(|| {
         // SAFETY: the caller's contract for `out_device`.
         unsafe { clear_out(out_device, "out_device") }?;
-        if threads > MAX_THREADS {
-            return Err(Error::invalid(format!(
-                "threads = {threads} must be at most {MAX_THREADS} (0 = one per core)"
-            )));
-        }
+        // 0 = one per core; then the rule every front end applies.
+        let count = if threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            threads as usize
+        };
+        crate::render::check_threads(count)
+            .map_err(|e| Error::invalid(e.message_with("threads =")))?;
         let backend = BackendKind::new(backend, threads as usize)?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads as usize)

@@ -241,10 +241,9 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
     } else {
         a.threads.clone()
     };
-    if threads.iter().any(|&t| t == 0 || t > 4096) {
-        return Err(CliError::usage(
-            "--threads values must be between 1 and 4096",
-        ));
+    for &t in &threads {
+        clustray::render::check_threads(t)
+            .map_err(|e| CliError::usage(e.message_with("--threads")))?;
     }
     if a.rays == 0 || a.reps == 0 || a.reps > 1000 {
         return Err(CliError::usage(

@@ -101,8 +101,9 @@ fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
 /// Runs `clustray render`.
 pub fn run(a: RenderArgs) -> Result<(), CliError> {
     let backend = backend_choice(&a)?;
-    if a.threads == Some(0) || a.threads.is_some_and(|t| t > 4096) {
-        return Err(CliError::usage("--threads must be between 1 and 4096"));
+    if let Some(t) = a.threads {
+        clustray::render::check_threads(t)
+            .map_err(|e| CliError::usage(e.message_with("--threads")))?;
     }
     let build_quality = parse_build_quality(a.build_quality.as_deref())?;
     // Fill size from the sidecar when not given, then validate everything before working.

@@ -20,5 +20,5 @@ pub mod wavefront;
 
 pub use film::{Film, Layer};
 pub use frame::{film_from_pixel_sums, render, render_pixels, Control, PixelSum};
-pub use settings::{DepthStats, RenderSettings, RenderStats};
+pub use settings::{check_threads, DepthStats, RenderSettings, RenderStats, MAX_THREADS};
 pub use tiles::TileOrder;

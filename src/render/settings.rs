@@ -5,6 +5,23 @@ use crate::cluster::{ClusterParams, Order};
 use crate::error::{Error, SettingError};
 use glam::Vec3;
 
+/// Most worker threads a render, a benchmark or a C ABI device may ask for.
+pub const MAX_THREADS: usize = 4096;
+
+/// The one rule for a worker thread count, whichever front end gives it (`--threads`, the C
+/// ABI's device, where 0 is first turned into one per core): between 1 and [`MAX_THREADS`].
+pub fn check_threads(threads: usize) -> Result<(), SettingError> {
+    if (1..=MAX_THREADS).contains(&threads) {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            "threads",
+            threads,
+            format!("must be between 1 and {MAX_THREADS}"),
+        ))
+    }
+}
+
 /// What to render and how to order the work.
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
