@@ -23,8 +23,6 @@ use std::sync::Arc;
 const DEVICE_MAGIC: u64 = u64::from_le_bytes(*b"cryDEVIC");
 const SCENE_MAGIC: u64 = u64::from_le_bytes(*b"crySCENE");
 
-/// Most worker threads a device may ask for.
-
 /// A device: the backend choice and the worker threads every call on its scenes runs on.
 /// Opaque to C; safe to share between threads.
 pub struct clustray_device {
