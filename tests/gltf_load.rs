@@ -599,3 +599,57 @@ fn punctual_lights_light_a_plane_as_the_inverse_square_law_says() {
         assert!(checked > 300, "{name}: {checked} pixels checked");
     }
 }
+
+#[test]
+fn a_metallic_roughness_texture_sets_roughness_and_metalness_per_texel() {
+    let dir = tmpdir("gltf_mr_texture");
+    // 2x1: left texel green 255 (rough), blue 0 (dielectric); right green 0, blue 255 (metal).
+    let mut img = image::RgbaImage::new(2, 1);
+    img.put_pixel(0, 0, image::Rgba([0, 255, 0, 255]));
+    img.put_pixel(1, 0, image::Rgba([0, 0, 255, 255]));
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    let mut bin = Bin::default();
+    let pos = bin.vec3(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    let uv = bin.vec2(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
+    // The PNG embedded in the binary buffer: a buffer view, not a file.
+    let png = png.into_inner();
+    let view = bin.views.len();
+    while !bin.bytes.len().is_multiple_of(4) {
+        bin.bytes.push(0);
+    }
+    bin.views
+        .push(json!({"buffer": 0, "byteOffset": bin.bytes.len(), "byteLength": png.len()}));
+    bin.bytes.extend_from_slice(&png);
+    let doc = json!({
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": pos, "TEXCOORD_0": uv}, "material": 0}]}],
+        "materials": [{"pbrMetallicRoughness": {
+            "metallicFactor": 0.5, "roughnessFactor": 0.8,
+            "metallicRoughnessTexture": {"index": 0}
+        }}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "samplers": [{"wrapS": 33071, "wrapT": 33071}],
+        "images": [{"bufferView": view, "mimeType": "image/png"}],
+    });
+    let path = dir.join("mr.glb");
+    write(&path, doc, bin, Form::Glb);
+    let s = load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let m = &s.materials[0];
+    assert!(m.textures.metallic_roughness.is_some() && m.has_color_textures());
+    // Texel centres (u 0.25 and 0.75): no blending between the two.
+    let rough = m.at_uv(glam::Vec2::new(0.25, 0.5));
+    assert!(
+        (rough.roughness - 0.8).abs() < 1e-6 && rough.metallic.abs() < 1e-6,
+        "{rough:?}"
+    );
+    let metal = m.at_uv(glam::Vec2::new(0.75, 0.5));
+    assert!(
+        metal.roughness.abs() < 1e-6 && (metal.metallic - 0.5).abs() < 1e-6,
+        "{metal:?}"
+    );
+    // The embedded image can be sent to another process as it was read (MPI broadcast).
+    let t = &m.textures.metallic_roughness.as_ref().unwrap().texture;
+    assert_eq!(t.encoded().unwrap(), png);
+}

@@ -22,8 +22,8 @@
 //!   `KHR_materials_transmission` >= 0.5 is a smooth dielectric of that index tinted by the
 //!   base colour, whatever its roughness (a warning: no rough dielectric yet);
 //!   * the base colour texture times `baseColorFactor` (sRGB-decoded, as glTF says); the
-//!     metallic-roughness texture is not read yet (a warning; the factors are used);
-//!     occlusion textures are not needed by a path tracer and are not read;
+//!     metallic-roughness texture (linear: green x `roughnessFactor`, blue x
+//!     `metallicFactor`); occlusion textures are not needed by a path tracer and are not read;
 //!   * emission: `emissiveFactor` times `KHR_materials_emissive_strength`; an emissive
 //!     texture is reduced to its mean (a warning: clustray's emitters are uniform);
 //!   * `alphaMode` MASK: a cut-out at `alphaCutoff` (the texture's alpha is scaled so that
@@ -680,7 +680,7 @@ fn convert_materials(
             ..MapOptions::default()
         }
     };
-    let (mut approximated, mut mr_textures, mut emissive_textures, mut blend) = (0, 0, 0, 0);
+    let (mut approximated, mut emissive_textures, mut blend) = (0, 0, 0);
     let mut out = Vec::new();
     let mut uv_uses = Vec::new();
     for m in doc.materials() {
@@ -807,8 +807,21 @@ fn convert_materials(
                 textures.normal = Some(TextureMap::normal_map(t, options(&n.texture())));
             }
         }
-        if pbr.metallic_roughness_texture().is_some() {
-            mr_textures += 1;
+        if let Some(info) = pbr.metallic_roughness_texture() {
+            if let Some(t) = image(
+                info.texture(),
+                warnings,
+                &format!("the metallic-roughness map of material '{name}'"),
+            ) {
+                // Data, not colour: linear; green x roughnessFactor, blue x metallicFactor.
+                let o = MapOptions {
+                    factor: Vec4::new(1.0, roughness, metallic, 1.0),
+                    ..options(&info.texture())
+                };
+                let mut map = TextureMap::normal_map(t, o);
+                map.channel = super::texture::Channel::G;
+                textures.metallic_roughness = Some(map);
+            }
         }
         if let Some(info) = m.emissive_texture() {
             emissive_textures += 1;
@@ -832,14 +845,6 @@ fn convert_materials(
             format!(
                 "{approximated} transmissive material(s) (KHR_materials_transmission) rendered as smooth glass, whatever their roughness (clustray has no rough dielectric yet)"
             ),
-        ));
-    }
-    if mr_textures > 0 {
-        warnings.push(Warning::new(
-            WarningKind::UnsupportedOption,
-            path,
-            None,
-            format!("{mr_textures} metallic-roughness texture(s) not read: their materials use metallicFactor and roughnessFactor"),
         ));
     }
     if emissive_textures > 0 {
@@ -897,13 +902,13 @@ fn read_image(
                 .ok_or("its buffer view is outside the buffer")?;
             let ext = mime_type.rsplit('/').next().unwrap_or("png");
             let name = PathBuf::from(format!("{}#image{}.{ext}", path.display(), img.index()));
-            Texture::decode(&name, bytes).map_err(|e| e.to_string())
+            Texture::decode_embedded(&name, bytes).map_err(|e| e.to_string())
         }
         gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
             let data = gltf::buffer::Data::from_source(gltf::buffer::Source::Uri(uri), None)
                 .map_err(|e| format!("bad data URI: {e}"))?;
             let name = PathBuf::from(format!("{}#image{}", path.display(), img.index()));
-            Texture::decode(&name, &data.0).map_err(|e| e.to_string())
+            Texture::decode_embedded(&name, &data.0).map_err(|e| e.to_string())
         }
         gltf::image::Source::Uri { uri, .. } => {
             let name = percent_decode(uri);

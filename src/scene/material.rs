@@ -161,16 +161,27 @@ impl Material {
         }
     }
 
-    /// True if a colour texture (`map_Kd`, `map_Ks`) varies this material over the surface.
+    /// True if a texture varies this material's scattering over the surface: a colour map
+    /// (`map_Kd`, `map_Ks`, glTF's base colour) or glTF's metallic-roughness map.
     #[inline]
     pub fn has_color_textures(&self) -> bool {
-        self.textures.diffuse.is_some() || self.textures.specular.is_some()
+        self.textures.diffuse.is_some()
+            || self.textures.specular.is_some()
+            || self.textures.metallic_roughness.is_some()
     }
 
     /// This material's scattering parameters at texture coordinates `uv`: `map_Kd` and
-    /// `map_Ks` (linear RGB, clamped to [0, 1]) replace `Kd` and `Ks`. The copy has no name
-    /// and no textures, so it costs no allocation; shading uses it in place of `self`.
+    /// `map_Ks` (linear RGB, clamped to [0, 1]) replace `Kd` and `Ks`, a metallic-roughness
+    /// map's green and blue replace `roughness` and `metallic`. The copy has no name and no
+    /// textures, so it costs no allocation; shading uses it in place of `self`.
     pub fn at_uv(&self, uv: Vec2) -> Material {
+        let (metallic, roughness) = match &self.textures.metallic_roughness {
+            Some(map) => {
+                let c = map.sample(uv);
+                (c.z.clamp(0.0, 1.0), c.y.clamp(0.0, 1.0))
+            }
+            None => (self.metallic, self.roughness),
+        };
         let clamp01 = |v: Vec3| v.clamp(Vec3::ZERO, Vec3::ONE);
         let lookup = |m: &Option<super::TextureMap>, constant: Vec3| match m {
             Some(map) => clamp01(map.sample(uv).truncate()),
@@ -185,8 +196,8 @@ impl Material {
             emission: self.emission,
             ior: self.ior,
             transmission: self.transmission,
-            metallic: self.metallic,
-            roughness: self.roughness,
+            metallic,
+            roughness,
             specular_weight: self.specular_weight,
             textures: MaterialTextures::default(),
         }

@@ -116,6 +116,8 @@ pub struct Texture {
     height: u32,
     has_alpha: bool,
     texels: Texels,
+    /// The encoded bytes of an image that has no file of its own (glTF buffers, data URIs).
+    embedded: Option<Arc<[u8]>>,
 }
 
 /// The sRGB transfer curve's inverse: encoded value in [0, 1] to linear.
@@ -211,6 +213,7 @@ impl Texture {
             height,
             has_alpha,
             texels,
+            embedded: None,
         })
     }
 
@@ -233,6 +236,7 @@ impl Texture {
             height: img.height,
             has_alpha: crate::openexr::exr_has_channel(path, "A").map_err(message)?,
             texels: Texels::F32(img.data),
+            embedded: None,
         })
     }
 
@@ -246,12 +250,47 @@ impl Texture {
                 height,
                 has_alpha: true,
                 texels: Texels::U8(texels),
+                embedded: None,
             })
     }
 
-    /// The file it was read from (empty for generated textures).
+    /// The file it was read from (empty for generated textures; for an image embedded in a
+    /// glTF file, that file with `#imageN`).
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// [`Texture::decode`] of bytes that are not in a file of their own (an image in a
+    /// `.glb` buffer or a data URI): the bytes are kept, so [`Texture::encoded`] can give
+    /// them again.
+    pub fn decode_embedded(name: &Path, bytes: &[u8]) -> Result<Texture, TextureError> {
+        let mut t = Texture::decode(name, bytes)?;
+        t.embedded = Some(Arc::from(bytes));
+        Ok(t)
+    }
+
+    /// The encoded image [`Texture::decode`] turns into these texels: the embedded bytes,
+    /// else the file's, else (generated 8-bit textures) a PNG of the texels. What another
+    /// process decodes to get the same texture.
+    pub fn encoded(&self) -> Result<Vec<u8>, TextureError> {
+        if let Some(b) = &self.embedded {
+            return Ok(b.to_vec());
+        }
+        if !self.path.as_os_str().is_empty() {
+            return Ok(std::fs::read(&self.path)?);
+        }
+        let Texels::U8(t) = &self.texels else {
+            return Err(TextureError::Empty);
+        };
+        let img = image::RgbaImage::from_raw(
+            self.width,
+            self.height,
+            t.iter().flatten().copied().collect(),
+        )
+        .ok_or(TextureError::Empty)?;
+        let mut out = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut out, image::ImageFormat::Png)?;
+        Ok(out.into_inner())
     }
 
     /// Width in texels.
@@ -498,6 +537,9 @@ pub struct MaterialTextures {
     pub bump: Option<TextureMap>,
     /// `norm`: tangent-space normal map.
     pub normal: Option<TextureMap>,
+    /// glTF's metallic-roughness texture (linear; roughness in green, metalness in blue, each
+    /// times its factor through the map's `factor`): replaces `roughness` and `metallic`.
+    pub metallic_roughness: Option<TextureMap>,
 }
 
 impl MaterialTextures {
@@ -508,12 +550,26 @@ impl MaterialTextures {
             && self.alpha.is_none()
             && self.bump.is_none()
             && self.normal.is_none()
+            && self.metallic_roughness.is_none()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn generated_textures_encode_to_a_png_that_decodes_to_their_texels() {
+        let texels = vec![[1, 2, 3, 4], [250, 128, 0, 255]];
+        let t = Texture::from_rgba8(2, 1, texels.clone()).expect("texture");
+        let back = Texture::decode(Path::new("x.png"), &t.encoded().expect("png")).expect("decode");
+        assert_eq!((back.width, back.height), (2, 1));
+        for (x, want) in texels.iter().enumerate() {
+            let got = back.texel(x as u32, 0, ColorSpace::Linear);
+            let want = Vec4::from_array(want.map(|c| c as f32 / 255.0));
+            assert!((got - want).abs().max_element() < 1e-6, "{got} {want}");
+        }
+    }
 
     /// 2x2 texture: top row red, green; bottom row blue, white (alpha 0 on white).
     fn quad() -> Arc<Texture> {

@@ -1,5 +1,6 @@
-//! The texture maps of a scene sent between ranks: every image once, as the bytes of the file
-//! rank 0 decoded (the receivers decode the same bytes, so they sample the same texels), then
+//! The texture maps of a scene sent between ranks: every image once, as the bytes rank 0
+//! decoded (its file's, or those embedded in a glTF; the receivers decode the same bytes, so
+//! they sample the same texels), then
 //! each material's map slots naming an image by its place in that list.
 
 use super::{Reader, Writer};
@@ -10,15 +11,16 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// The slots of a material's maps, in the order they are sent.
-fn slots(t: &MaterialTextures) -> [&Option<TextureMap>; 5] {
+fn slots(t: &MaterialTextures) -> [&Option<TextureMap>; 6] {
     let MaterialTextures {
         diffuse,
         specular,
         alpha,
         bump,
         normal,
+        metallic_roughness,
     } = t;
-    [diffuse, specular, alpha, bump, normal]
+    [diffuse, specular, alpha, bump, normal, metallic_roughness]
 }
 
 /// The distinct images the materials use, in first-use order.
@@ -64,7 +66,7 @@ pub fn put(w: &mut Writer, materials: &[Material]) -> Result<(), String> {
     w.u64(images.len() as u64);
     for t in &images {
         let path = t.path();
-        let bytes = std::fs::read(path).map_err(|e| {
+        let bytes = t.encoded().map_err(|e| {
             format!(
                 "{}: cannot read the texture to send it: {e}",
                 path.display()
@@ -137,7 +139,7 @@ pub fn get(r: &mut Reader, materials: &mut [Material]) -> Result<(), String> {
         images.push(Arc::new(texture));
     }
     for m in materials {
-        let mut maps: [Option<TextureMap>; 5] = Default::default();
+        let mut maps: [Option<TextureMap>; 6] = Default::default();
         for map in &mut maps {
             if r.u8()? == 0 {
                 continue;
@@ -174,13 +176,14 @@ pub fn get(r: &mut Reader, materials: &mut [Material]) -> Result<(), String> {
                 channel: channel_of(r.u8()?)?,
             });
         }
-        let [diffuse, specular, alpha, bump, normal] = maps;
+        let [diffuse, specular, alpha, bump, normal, metallic_roughness] = maps;
         m.textures = MaterialTextures {
             diffuse,
             specular,
             alpha,
             bump,
             normal,
+            metallic_roughness,
         };
     }
     Ok(())
