@@ -200,6 +200,26 @@ pub fn continuation_ray(p: Vec3, ng: Vec3, wi: Vec3, id: u32) -> Ray {
     Ray::new(offset_origin(p, side), wi, 0.0, f32::INFINITY, id)
 }
 
+/// The sample of a non-delta material along the drawn direction `wi`: refused below the
+/// geometric or shading surface; its value and pdf from [`eval`], as next-event estimation
+/// sees the same direction (the pdf goes into MIS weights: the same bits both ways).
+#[inline]
+fn non_delta_sample(m: &Material, wo: Vec3, wi: Vec3, n: Vec3, ng: Vec3) -> Option<BsdfSample> {
+    if wi.dot(ng) <= 0.0 || wi.dot(n) <= 0.0 {
+        return None;
+    }
+    let (f, pdf) = eval(m, wo, wi, n);
+    if pdf <= 0.0 {
+        return None;
+    }
+    Some(BsdfSample {
+        wi,
+        value: f / pdf,
+        pdf,
+        specular: false,
+    })
+}
+
 /// Samples an incident direction. `ng` is the geometric normal turned to `wo`'s side and
 /// `outside` says whether `wo` lies on the side the triangle's winding normal faces (for
 /// dielectrics: outside = entering the medium). Returns `None` when the sample is absorbed or
@@ -228,22 +248,7 @@ pub fn sample(
             } else {
                 cosine_hemisphere(u1, u2)
             };
-            let wi = to_world(n, li);
-            if wi.dot(ng) <= 0.0 || wi.dot(n) <= 0.0 {
-                return None;
-            }
-            // Through `eval`, as next-event estimation sees it: the same bits for the same
-            // direction (the pdf goes into MIS weights).
-            let (f, pdf) = eval(m, wo, wi, n);
-            if pdf <= 0.0 {
-                return None;
-            }
-            Some(BsdfSample {
-                wi,
-                value: f / pdf,
-                pdf,
-                specular: false,
-            })
+            non_delta_sample(m, wo, to_world(n, li), n, ng)
         }
         MaterialKind::Diffuse | MaterialKind::Glossy => {
             let ps = if m.kind == MaterialKind::Glossy {
@@ -263,19 +268,7 @@ pub fn sample(
             } else {
                 to_world(n, cosine_hemisphere(u1, u2))
             };
-            if wi.dot(ng) <= 0.0 || wi.dot(n) <= 0.0 {
-                return None;
-            }
-            let (f, pdf) = eval(m, wo, wi, n);
-            if pdf <= 0.0 {
-                return None;
-            }
-            Some(BsdfSample {
-                wi,
-                value: f / pdf,
-                pdf,
-                specular: false,
-            })
+            non_delta_sample(m, wo, wi, n, ng)
         }
         MaterialKind::Mirror => {
             let wi = reflect(wo, n);
@@ -407,27 +400,13 @@ mod tests {
         (sum / (4 * k * k) as f64).as_vec3()
     }
 
-    /// The albedo by integrating `eval` over the hemisphere (midpoint rule in cos, phi), and
-    /// the integral of its pdf.
+    /// The albedo by integrating `eval` over the hemisphere, and the integral of its pdf.
     fn integrated_albedo(m: &Material, wo: Vec3, k: usize) -> (Vec3, f32) {
-        let n = Vec3::Z;
-        let (mut f, mut p) = (glam::DVec3::ZERO, 0.0f64);
-        // cos = 1 - t^2 puts the nodes close together near the pole, where sharp lobes of
-        // near-normal views are; d(omega) = 2 t dt d(phi).
-        for i in 0..k {
-            let t = (i as f32 + 0.5) / k as f32;
-            let c = 1.0 - t * t;
-            let st = (1.0 - c * c).max(0.0).sqrt();
-            for j in 0..k {
-                let phi = 2.0 * PI * (j as f32 + 0.5) / k as f32;
-                let wi = Vec3::new(st * phi.cos(), st * phi.sin(), c);
-                let (fc, pdf) = eval(m, wo, wi, n);
-                f += fc.as_dvec3() * f64::from(2.0 * t);
-                p += f64::from(pdf * 2.0 * t);
-            }
-        }
-        let w = 2.0 * std::f64::consts::PI / (k * k) as f64;
-        ((f * w).as_vec3(), (p * w) as f32)
+        let v = crate::render::microfacet::test_util::hemisphere(k, |wi| {
+            let (fc, pdf) = eval(m, wo, wi, Vec3::Z);
+            fc.extend(pdf)
+        });
+        (v.truncate(), v.w)
     }
 
     #[test]

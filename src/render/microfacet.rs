@@ -84,24 +84,38 @@ pub fn reflection_pdf(wo: Vec3, h: Vec3, alpha: f32) -> f32 {
     g1(wo, alpha) * d(h, alpha) / (4.0 * wo.z)
 }
 
+/// Integrals over the hemisphere for the tests of this module and of the BSDFs.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) mod test_util {
+    use glam::{DVec4, Vec3, Vec4};
+    use std::f32::consts::PI;
 
-    /// Midpoint rule over the hemisphere in (t, phi), cos theta = 1 - t^2 (nodes close
-    /// together near the pole, where sharp lobes are): d(omega) = 2 t dt d(phi).
-    fn hemisphere(n: usize, f: impl Fn(Vec3) -> f32) -> f32 {
-        let mut s = 0.0f64;
+    /// The integral of `f` over the upper hemisphere (+z), by the midpoint rule in (t, phi)
+    /// with cos theta = 1 - t^2 (nodes close together near the pole, where sharp lobes are):
+    /// d(omega) = 2 t dt d(phi). `n` x `n` nodes; four integrands at once.
+    pub fn hemisphere(n: usize, f: impl Fn(Vec3) -> Vec4) -> Vec4 {
+        let mut s = DVec4::ZERO;
         for i in 0..n {
             let t = (i as f32 + 0.5) / n as f32;
             let c = 1.0 - t * t;
             let st = (1.0 - c * c).max(0.0).sqrt();
             for j in 0..n {
                 let phi = 2.0 * PI * (j as f32 + 0.5) / n as f32;
-                s += f64::from(2.0 * t * f(Vec3::new(st * phi.cos(), st * phi.sin(), c)));
+                let w = Vec3::new(st * phi.cos(), st * phi.sin(), c);
+                s += (f(w) * (2.0 * t)).as_dvec4();
             }
         }
-        (s * 2.0 * std::f64::consts::PI / (n * n) as f64) as f32
+        (s * (2.0 * std::f64::consts::PI / (n * n) as f64)).as_vec4()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`test_util::hemisphere`] of one integrand.
+    fn hemisphere(n: usize, f: impl Fn(Vec3) -> f32) -> f32 {
+        test_util::hemisphere(n, |w| glam::Vec4::splat(f(w))).x
     }
 
     #[test]

@@ -100,18 +100,7 @@ fn label(kind: &str, name: Option<&str>, index: usize) -> String {
 
 /// Loads a glTF 2.0 file (see the module docs).
 pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
-    let io = |source| SceneError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if meta.is_dir() {
-        return Err(io(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "is a directory",
-        )));
-    }
-    let bytes = std::fs::read(path).map_err(io)?;
+    let bytes = super::load::read_scene_file(path)?;
     let invalid = |e: gltf::Error| err(path, format!("not valid glTF: {e}"));
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(invalid)?;

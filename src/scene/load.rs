@@ -453,26 +453,9 @@ fn has_emitter(scene: &Scene) -> bool {
         .any(|t| emits[m.material_ids[t] as usize] && m.triangle_area(t) > 0.0)
 }
 
-/// Loads a scene file of any format clustray reads: glTF 2.0 (`.gltf`, `.glb`, or a binary
-/// glTF header; [`super::gltf`]) or else Wavefront OBJ ([`load_obj`]).
-pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
-    if super::gltf::is_gltf(path) {
-        super::gltf::load_gltf(path, opts)
-    } else {
-        load_obj(path, opts)
-    }
-}
-
-/// Loads an OBJ (and its MTL, textures and optional sidecar) into a [`Scene`]; see the module
-/// docs for what is an error and what a warning. Warnings go to [`Scene::warnings`].
-pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
-    if let Some(c) = &opts.camera {
-        return Err(SceneError::Parse(ParseError {
-            path: path.to_path_buf(),
-            line: None,
-            message: format!("camera '{c}' asked for, but an OBJ file has no cameras"),
-        }));
-    }
+/// The bytes of scene file `path` (OBJ, glTF): a file, not a directory, whose text and the
+/// loader's buffers (about four times its size) fit in the memory available.
+pub(super) fn read_scene_file(path: &Path) -> Result<Vec<u8>, SceneError> {
     let io = |source| SceneError::Io {
         path: path.to_path_buf(),
         source,
@@ -499,7 +482,30 @@ pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             });
         }
     }
-    let bytes = std::fs::read(path).map_err(io)?;
+    std::fs::read(path).map_err(io)
+}
+
+/// Loads a scene file of any format clustray reads: glTF 2.0 (`.gltf`, `.glb`, or a binary
+/// glTF header; [`super::gltf`]) or else Wavefront OBJ ([`load_obj`]).
+pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
+    if super::gltf::is_gltf(path) {
+        super::gltf::load_gltf(path, opts)
+    } else {
+        load_obj(path, opts)
+    }
+}
+
+/// Loads an OBJ (and its MTL, textures and optional sidecar) into a [`Scene`]; see the module
+/// docs for what is an error and what a warning. Warnings go to [`Scene::warnings`].
+pub fn load_obj(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
+    if let Some(c) = &opts.camera {
+        return Err(SceneError::Parse(ParseError {
+            path: path.to_path_buf(),
+            line: None,
+            message: format!("camera '{c}' asked for, but an OBJ file has no cameras"),
+        }));
+    }
+    let bytes = read_scene_file(path)?;
     let limit = triangle_limit(opts);
     let obj = parse_obj(path, &bytes, opts.lenient, limit)?;
     drop(bytes);
