@@ -51,6 +51,32 @@ pub struct Lights {
     p_sky: f32,
 }
 
+/// The normalised cumulative sums of `powers` (each light's probability of being picked is its
+/// share of the total) and the total; all 1 when the total is 0.
+fn power_cdf(powers: impl Iterator<Item = f64>) -> (Vec<f32>, f64) {
+    let powers: Vec<f64> = powers.collect();
+    let total: f64 = powers.iter().sum();
+    let mut acc = 0.0f64;
+    let cdf = powers
+        .iter()
+        .map(|&p| {
+            acc += p;
+            if total > 0.0 {
+                (acc / total) as f32
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    (cdf, total)
+}
+
+/// The light `u` (uniform in [0, 1)) picks from `cdf` (at most index `last`).
+#[inline]
+fn pick(cdf: &[f32], u: f32, last: usize) -> usize {
+    cdf.partition_point(|&c| c <= u).min(last)
+}
+
 /// Winding normal (unnormalised, length = 2 x area) of triangle `t`.
 #[inline]
 pub fn winding_normal(scene: &Scene, t: usize) -> Vec3 {
@@ -70,15 +96,7 @@ impl Lights {
                 scene.mesh.triangle_area(t as usize) * m.emission.max_element()
             })
             .collect();
-        let total: f64 = power.iter().map(|&p| p as f64).sum();
-        let mut acc = 0.0f64;
-        let cdf = power
-            .iter()
-            .map(|&p| {
-                acc += p as f64;
-                (acc / total) as f32
-            })
-            .collect();
+        let (cdf, total) = power_cdf(power.iter().map(|&p| p as f64));
         let emitters = tris
             .iter()
             .zip(&power)
@@ -104,23 +122,7 @@ impl Lights {
             (Vec::new(), 0.0)
         } else {
             let radius = 0.5 * scene.mesh.bounds().extent().length();
-            let powers: Vec<f64> = punctual
-                .iter()
-                .map(|l| f64::from(l.power(radius)))
-                .collect();
-            let sum: f64 = powers.iter().sum();
-            let mut acc = 0.0f64;
-            let cdf = powers
-                .iter()
-                .map(|p| {
-                    acc += p;
-                    if sum > 0.0 {
-                        (acc / sum) as f32
-                    } else {
-                        1.0
-                    }
-                })
-                .collect();
+            let (cdf, sum) = power_cdf(punctual.iter().map(|l| f64::from(l.power(radius))));
             let tri_power = std::f64::consts::PI * total;
             let p = if tris.is_empty() || !(tri_power > 0.0) {
                 1.0
@@ -183,7 +185,7 @@ impl Lights {
     #[inline]
     pub fn sample(&self, u_pick: f32, u1: f32, u2: f32) -> Option<LightSample> {
         let last = self.emitters.len().checked_sub(1)?;
-        let i = self.cdf.partition_point(|&c| c <= u_pick).min(last);
+        let i = pick(&self.cdf, u_pick, last);
         let e = &self.emitters[i];
         let [a, b, c] = e.vertices;
         let su = u1.sqrt();
@@ -270,7 +272,7 @@ pub fn next_event(
         if u_pick < p_punctual {
             let u = u_pick / p_punctual;
             let last = lights.punctual.len() - 1;
-            let i = lights.punctual_cdf.partition_point(|&c| c <= u).min(last);
+            let i = pick(&lights.punctual_cdf, u, last);
             let prob = (lights.punctual_cdf[i]
                 - if i == 0 {
                     0.0
