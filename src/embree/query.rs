@@ -130,14 +130,29 @@ fn query_flags(flag: StreamFlag) -> rtc::RTCRayQueryFlags {
 #[cfg(embree3)]
 const MAX_STREAM: usize = 1 << 30;
 
+/// A packet's valid mask: -1 for the lanes in use, 0 for the rest. Embree reads it with
+/// aligned vector loads (`rtcIntersect4/8/16` need it aligned as the packet: 16, 32, 64 bytes;
+/// a 4-byte aligned array crashed Embree 3's AVX-512 kernels), so it is aligned for the widest.
+#[repr(C, align(64))]
+struct ValidMask<const W: usize>([i32; W]);
+
+impl<const W: usize> ValidMask<W> {
+    fn as_ptr(&self) -> *const i32 {
+        self.0.as_ptr()
+    }
+}
+
 /// Copies `src` into lanes of packet `p` and returns the valid mask (-1 for the lanes filled, 0
 /// for the rest); `back` writes the packet's results into the records. One body per width.
 macro_rules! packet_io {
     ($ray:ident, $rayhit:ident, $to_ray:ident, $to_rayhit:ident, $from_rayhit:ident, $w:literal) => {
-        fn $to_ray<'a>(rays: impl Iterator<Item = &'a Ray>, p: &mut rtc::$ray) -> [i32; $w] {
-            let mut valid = [0i32; $w];
+        fn $to_ray<'a>(
+            rays: impl Iterator<Item = &'a Ray>,
+            p: &mut rtc::$ray,
+        ) -> ValidMask<$w> {
+            let mut valid = ValidMask([0i32; $w]);
             for (i, r) in rays.enumerate() {
-                valid[i] = -1;
+                valid.0[i] = -1;
                 p.org_x[i] = r.org_x;
                 p.org_y[i] = r.org_y;
                 p.org_z[i] = r.org_z;
@@ -154,7 +169,7 @@ macro_rules! packet_io {
             valid
         }
 
-        fn $to_rayhit(chunk: &[RayHit], p: &mut rtc::$rayhit) -> [i32; $w] {
+        fn $to_rayhit(chunk: &[RayHit], p: &mut rtc::$rayhit) -> ValidMask<$w> {
             let valid = $to_ray(chunk.iter().map(|r| &r.ray), &mut p.ray);
             // Embree writes a lane's hit only when it hits: a miss keeps the record's own.
             for (i, r) in chunk.iter().enumerate() {
@@ -211,8 +226,8 @@ macro_rules! packet_loops {
             let mut p = rtc::$rayhit::default();
             for chunk in rays.chunks_mut($w) {
                 let valid = $to_rayhit(chunk, &mut p);
-                // SAFETY: `p` is an aligned packet and `valid` its lane mask, both living for the
-                // call; the context/arguments block is initialised as the header's inline
+                // SAFETY: `p` is an aligned packet (bindgen keeps the header's alignment) and
+                // `valid` its lane mask, aligned to 64 bytes, both living for the call; the context/arguments block is initialised as the header's inline
                 // initialiser does; the scene is committed.
                 #[cfg(embree3)]
                 unsafe {
