@@ -227,8 +227,9 @@ macro_rules! packet_loops {
             for chunk in rays.chunks_mut($w) {
                 let valid = $to_rayhit(chunk, &mut p);
                 // SAFETY: `p` is an aligned packet (bindgen keeps the header's alignment) and
-                // `valid` its lane mask, aligned to 64 bytes, both living for the call; the context/arguments block is initialised as the header's inline
-                // initialiser does; the scene is committed.
+                // `valid` its lane mask, aligned to 64 bytes, both living for the call; the
+                // context/arguments block is initialised as the header's inline initialiser
+                // does; the scene is committed.
                 #[cfg(embree3)]
                 unsafe {
                     rtc::$isect(valid.as_ptr(), scene, &mut ctx, &mut p)
