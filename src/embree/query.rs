@@ -146,10 +146,7 @@ impl<const W: usize> ValidMask<W> {
 /// for the rest); `back` writes the packet's results into the records. One body per width.
 macro_rules! packet_io {
     ($ray:ident, $rayhit:ident, $to_ray:ident, $to_rayhit:ident, $from_rayhit:ident, $w:literal) => {
-        fn $to_ray<'a>(
-            rays: impl Iterator<Item = &'a Ray>,
-            p: &mut rtc::$ray,
-        ) -> ValidMask<$w> {
+        fn $to_ray<'a>(rays: impl Iterator<Item = &'a Ray>, p: &mut rtc::$ray) -> ValidMask<$w> {
             let mut valid = ValidMask([0i32; $w]);
             for (i, r) in rays.enumerate() {
                 valid.0[i] = -1;
