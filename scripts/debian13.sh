@@ -112,6 +112,7 @@ fi
 in_root() {
   chroot "$root" /usr/bin/env -i \
     HOME=/root TERM="${TERM:-dumb}" LANG=C.UTF-8 CI="${CI:-}" \
+    ${CARGO_INCREMENTAL:+CARGO_INCREMENTAL=$CARGO_INCREMENTAL} \
     RUSTUP_HOME=/opt/rustup CARGO_HOME=/opt/cargo RUSTUP_AUTO_INSTALL=0 \
     CARGO_TARGET_DIR=/build/target \
     PATH=/opt/cargo/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
