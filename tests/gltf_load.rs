@@ -639,12 +639,12 @@ fn a_metallic_roughness_texture_sets_roughness_and_metalness_per_texel() {
     let m = &s.materials[0];
     assert!(m.textures.metallic_roughness.is_some() && m.has_color_textures());
     // Texel centres (u 0.25 and 0.75): no blending between the two.
-    let rough = m.at_uv(glam::Vec2::new(0.25, 0.5));
+    let rough = m.at_uv(glam::Vec2::new(0.25, 0.5), 0.0);
     assert!(
         (rough.roughness - 0.8).abs() < 1e-6 && rough.metallic.abs() < 1e-6,
         "{rough:?}"
     );
-    let metal = m.at_uv(glam::Vec2::new(0.75, 0.5));
+    let metal = m.at_uv(glam::Vec2::new(0.75, 0.5), 0.0);
     assert!(
         metal.roughness.abs() < 1e-6 && (metal.metallic - 0.5).abs() < 1e-6,
         "{metal:?}"

@@ -14,6 +14,7 @@ use crate::ray::{Ray, RayHit};
 use crate::rayfile::{Columns, RayFile, RayLabel, StoredRay};
 use crate::render::bsdf;
 use crate::render::camera::Camera;
+use crate::render::footprint::Footprint;
 use crate::render::light::{next_event, Lights};
 use crate::render::offset::offset_origin;
 use crate::render::sampler::{seed_key, PathRng};
@@ -306,7 +307,7 @@ fn scatter(
     k: u32,
     key: u64,
 ) -> (Option<Ray>, Option<Ray>) {
-    let Some(h) = SurfaceHit::new(scene, rh) else {
+    let Some(h) = SurfaceHit::new(scene, &Footprint::NONE, rh) else {
         return (None, None);
     };
     let pixel = rh.ray.id;

@@ -74,6 +74,10 @@ pub struct RenderArgs {
     /// instead of ordering them into clusters of their own.
     #[arg(long)]
     pub shadows_with_parent: bool,
+    /// Texture filtering: trilinear (MIP-mapped, by the pixel footprint where a ray hits) or
+    /// bilinear (the full-resolution texels only, as without MIP-maps).
+    #[arg(long, default_value = "trilinear", value_name = "FILTER")]
+    pub texture_filter: clustray::render::TextureFilter,
     /// Write the render's timings and counts as JSON to this file (render, load, build,
     /// ordering, tracing, shading seconds, rays, peak memory).
     #[arg(long)]
@@ -121,6 +125,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         seed: a.seed,
         max_paths: a.max_paths,
         shadow_clusters: !a.shadows_with_parent,
+        texture_filter: a.texture_filter,
         ..RenderSettings::default()
     };
     settings.validate().map_err(CliError::setting)?;

@@ -31,13 +31,15 @@ fn tangents(mesh: &Mesh, t: usize) -> Option<(Vec3, Vec3)> {
 }
 
 /// The shading normal `ns` of triangle `t` at texture coordinates `uv`, perturbed by the
-/// material's normal or bump map (unchanged if it has neither); `ng` is the geometric normal
-/// on `ns`'s side.
+/// material's normal or bump map (unchanged if it has neither), both read filtered over a
+/// footprint `uv_width` wide ([`crate::render::Footprint`]; 0: full resolution); `ng` is the
+/// geometric normal on `ns`'s side.
 pub fn perturb(
     mesh: &Mesh,
     t: usize,
     textures: &MaterialTextures,
     uv: Vec2,
+    uv_width: f32,
     ns: Vec3,
     ng: Vec3,
 ) -> Vec3 {
@@ -53,10 +55,10 @@ pub fn perturb(
         };
         let bit = ns.cross(tan);
         let bit = if bit.dot(dpdv) < 0.0 { -bit } else { bit };
-        let m = map.normal(uv);
+        let m = map.normal_at(uv, uv_width);
         tan * m.x + bit * m.y + ns * m.z
     } else if let Some(map) = &textures.bump {
-        let g = map.bump(uv).gradient;
+        let g = map.bump_at(uv, uv_width).gradient;
         let side = dpdu.cross(dpdv).dot(ns).signum();
         (dpdu + ns * g.x).cross(dpdv + ns * g.y) * side
     } else {

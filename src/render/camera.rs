@@ -42,6 +42,12 @@ impl Camera {
         self.origin
     }
 
+    /// Height of a pixel on the image plane one unit in front of the eye: the angle (in
+    /// radians, for small angles) one pixel spans at the image centre.
+    pub fn pixel_angle(&self) -> f32 {
+        2.0 * self.tan_half / self.height as f32
+    }
+
     /// Normalised direction through image point (x + jx, y + jy), y down.
     #[inline]
     pub fn direction(&self, x: u32, y: u32, jx: f32, jy: f32) -> Vec3 {

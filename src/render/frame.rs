@@ -139,6 +139,9 @@ pub(super) fn render_range(
     let desc = s.camera.unwrap_or(scene.camera);
     desc.check()?;
     let lights = Lights::new(scene, s.sky.as_ref().unwrap_or(&scene.sky));
+    if s.texture_filter == super::TextureFilter::Trilinear {
+        scene.prepare_mips(); // built at load; here for scenes made otherwise
+    }
     let camera = Camera::new(&desc, s.width, s.height);
     let tiles = TileOrder::new(s.width, s.height);
     let spp = s.spp as u64;

@@ -8,6 +8,7 @@ pub mod bsdf;
 pub mod bump;
 pub mod camera;
 pub mod film;
+pub mod footprint;
 pub mod frame;
 pub mod light;
 pub mod microfacet;
@@ -19,6 +20,7 @@ pub mod tiles;
 pub mod wavefront;
 
 pub use film::{Film, Layer};
+pub use footprint::{Footprint, TextureFilter};
 pub use frame::{film_from_pixel_sums, render, render_pixels, Control, PixelSum};
 pub use settings::{check_threads, DepthStats, RenderSettings, RenderStats, MAX_THREADS};
 pub use tiles::TileOrder;

@@ -51,6 +51,8 @@ pub struct RenderSettings {
     pub camera: Option<crate::scene::CameraDesc>,
     /// The sky (background and sun), when not the scene's.
     pub sky: Option<crate::sky::Sky>,
+    /// How texture lookups are filtered (MIP-mapped by default).
+    pub texture_filter: super::TextureFilter,
 }
 
 impl Default for RenderSettings {
@@ -68,6 +70,7 @@ impl Default for RenderSettings {
             shadow_clusters: true,
             camera: None,
             sky: None,
+            texture_filter: super::TextureFilter::Trilinear,
         }
     }
 }

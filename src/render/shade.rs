@@ -10,6 +10,7 @@
 use super::accum::PathAccum;
 use super::bsdf;
 use super::film::Layer;
+use super::footprint::Footprint;
 use super::light::{next_event, Lights};
 use super::sampler::PathRng;
 use super::tiles::TileOrder;
@@ -49,15 +50,18 @@ pub struct SurfaceHit {
     pub distance: f32,
     /// Texture coordinates (interpolated `vt`; (0, 0) where the mesh has none).
     pub uv: Vec2,
+    /// Width of the lookups' footprint in texture coordinates ([`Footprint`]); 0 where the
+    /// material has no filtered texture or filtering is off.
+    pub uv_width: f32,
 }
 
 impl SurfaceHit {
     /// The hit of a traced record, or `None` for a miss (or a primitive or material the scene
     /// does not have).
     #[inline]
-    pub fn new(scene: &Scene, rh: &RayHit) -> Option<SurfaceHit> {
+    pub fn new(scene: &Scene, footprint: &Footprint, rh: &RayHit) -> Option<SurfaceHit> {
         let f = Self::fetch(scene, rh)?;
-        Self::from_fetched(scene, rh, f)
+        Self::from_fetched(scene, footprint, rh, f)
     }
 
     /// The hits of `records` into `out` (emptied first), as [`SurfaceHit::new`] makes them one
@@ -67,6 +71,7 @@ impl SurfaceHit {
     /// misses of one or two.
     pub fn batch(
         scene: &Scene,
+        footprint: &Footprint,
         records: &[RayHit],
         fetched: &mut Vec<Option<Fetched>>,
         out: &mut Vec<Option<SurfaceHit>>,
@@ -78,7 +83,7 @@ impl SurfaceHit {
             records
                 .iter()
                 .zip(fetched.iter())
-                .map(|(rh, f)| f.and_then(|f| Self::from_fetched(scene, rh, f))),
+                .map(|(rh, f)| f.and_then(|f| Self::from_fetched(scene, footprint, rh, f))),
         );
     }
 
@@ -101,7 +106,12 @@ impl SurfaceHit {
     }
 
     #[inline]
-    fn from_fetched(scene: &Scene, rh: &RayHit, f: Fetched) -> Option<SurfaceHit> {
+    fn from_fetched(
+        scene: &Scene,
+        footprint: &Footprint,
+        rh: &RayHit,
+        f: Fetched,
+    ) -> Option<SurfaceHit> {
         let t = rh.hit.prim_id as usize;
         let material = f.material;
         let ray_dir = rh.ray.dir();
@@ -119,9 +129,15 @@ impl SurfaceHit {
         }
         let uv = scene.mesh.uv(t, u, v).unwrap_or(Vec2::ZERO);
         let textures = &scene.materials[material as usize].textures;
-        let ns = super::bump::perturb(&scene.mesh, t, textures, uv, ns, ng);
+        let uv_width = if footprint.is_on() && textures.filtered().next().is_some() {
+            footprint.width_at(p, n_wind) * scene.mesh.uv_per_world(t)
+        } else {
+            0.0
+        };
+        let ns = super::bump::perturb(&scene.mesh, t, textures, uv, uv_width, ns, ng);
         Some(SurfaceHit {
             uv,
+            uv_width,
             triangle: t,
             material,
             p,
@@ -243,11 +259,13 @@ impl ShadowRay {
     }
 }
 
-/// What shading reads besides the ray: the scene, its lights, the samples' accumulators and
-/// where each sample's random numbers come from.
+/// What shading reads besides the ray: the scene, its lights, the samples' accumulators,
+/// where each sample's random numbers come from and the camera's pixel footprint.
 pub struct ShadeCtx<'a> {
     /// The scene.
     pub scene: &'a Scene,
+    /// The camera's pixel footprint, for texture filtering.
+    pub footprint: Footprint,
     /// Its emitters.
     pub lights: &'a Lights,
     /// The samples of the pass.
@@ -322,7 +340,7 @@ pub fn shade(
     let textured;
     let mat = match h.material(scene) {
         m if m.has_color_textures() => {
-            textured = m.at_uv(h.uv);
+            textured = m.at_uv(h.uv, h.uv_width);
             &textured
         }
         m => m,

@@ -24,6 +24,7 @@
 
 use super::accum::PathAccum;
 use super::camera::Camera;
+use super::footprint::Footprint;
 use super::light::Lights;
 use super::settings::{DepthStats, RenderSettings};
 use super::shade::{shade, Fetched, PathRay, ShadeCtx, ShadowRay, SurfaceHit};
@@ -88,6 +89,7 @@ impl Shared<'_> {
         st.accum.reset(n);
         let cx = ShadeCtx {
             scene: self.scene,
+            footprint: Footprint::new(self.camera, s.spp, s.texture_filter),
             lights: self.lights,
             accum: &st.accum,
             tiles: self.tiles,
@@ -337,7 +339,13 @@ impl PassCtx<'_> {
                         let t2 = Instant::now();
                         let (mut nn, mut ns) = (0usize, 0usize);
                         task_shadows.clear();
-                        SurfaceHit::batch(self.cx.scene, records, fetched, hits);
+                        SurfaceHit::batch(
+                            self.cx.scene,
+                            &self.cx.footprint,
+                            records,
+                            fetched,
+                            hits,
+                        );
                         for (st, hit) in states.iter().zip(hits.iter()) {
                             let (cont, shadow) = shade(self.cx, st, hit.as_ref(), depth);
                             if let Some(r) = cont {

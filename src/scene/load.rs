@@ -650,6 +650,7 @@ pub(super) fn finish_scene(
         punctual_lights,
         warnings,
     };
+    scene.prepare_mips();
     if scene.sky.is_black() && scene.punctual_lights.is_empty() && !has_emitter(&scene) {
         scene.warnings.push(Warning::new(
             WarningKind::NoLight,

@@ -172,19 +172,21 @@ impl Material {
 
     /// This material's scattering parameters at texture coordinates `uv`: `map_Kd` and
     /// `map_Ks` (linear RGB, clamped to [0, 1]) replace `Kd` and `Ks`, a metallic-roughness
-    /// map's green and blue replace `roughness` and `metallic`. The copy has no name and no
-    /// textures, so it costs no allocation; shading uses it in place of `self`.
-    pub fn at_uv(&self, uv: Vec2) -> Material {
+    /// map's green and blue replace `roughness` and `metallic`, each looked up filtered over a
+    /// footprint `uv_width` wide ([`crate::render::Footprint`]; 0: full resolution). The copy
+    /// has no name and no textures, so it costs no allocation; shading uses it in place of
+    /// `self`.
+    pub fn at_uv(&self, uv: Vec2, uv_width: f32) -> Material {
         let (metallic, roughness) = match &self.textures.metallic_roughness {
             Some(map) => {
-                let c = map.sample(uv);
+                let c = map.sample_at(uv, uv_width);
                 (c.z.clamp(0.0, 1.0), c.y.clamp(0.0, 1.0))
             }
             None => (self.metallic, self.roughness),
         };
         let clamp01 = |v: Vec3| v.clamp(Vec3::ZERO, Vec3::ONE);
         let lookup = |m: &Option<super::TextureMap>, constant: Vec3| match m {
-            Some(map) => clamp01(map.sample(uv).truncate()),
+            Some(map) => clamp01(map.sample_at(uv, uv_width).truncate()),
             None => constant,
         };
         Material {
@@ -232,13 +234,13 @@ mod tests {
         );
         assert_eq!(m.kind, MaterialKind::Glossy);
         assert!(!m.has_color_textures());
-        assert_eq!(m.at_uv(Vec2::ZERO).diffuse, m.diffuse);
+        assert_eq!(m.at_uv(Vec2::ZERO, 0.0).diffuse, m.diffuse);
         m.textures.specular = Some(TextureMap::color_map(
             tex([255, 128, 0, 255]),
             MapOptions::default(),
         ));
         assert!(m.has_color_textures());
-        let at = m.at_uv(Vec2::new(0.3, 0.7));
+        let at = m.at_uv(Vec2::new(0.3, 0.7), 0.0);
         assert_eq!(at.diffuse, Vec3::splat(0.8));
         let want = Vec3::new(1.0, srgb_to_linear(128.0 / 255.0), 0.0);
         assert!(
@@ -251,6 +253,6 @@ mod tests {
             tex([0, 0, 255, 255]),
             MapOptions::default(),
         ));
-        assert_eq!(m.at_uv(Vec2::ZERO).diffuse, Vec3::Z);
+        assert_eq!(m.at_uv(Vec2::ZERO, 0.0).diffuse, Vec3::Z);
     }
 }

@@ -143,11 +143,51 @@ impl Mesh {
                 + Vec2::from(uvs[c as usize]) * v,
         )
     }
+
+    /// How fast texture coordinates change across triangle `t`: the square root of its area
+    /// in texture coordinates over its area in the scene, i.e. texture-coordinate units per
+    /// scene unit (0 where the mesh has no texture coordinates or either area is 0). A
+    /// footprint `w` scene units wide covers `w` times this of the texture (the ray cones'
+    /// triangle LOD constant, Akenine-Moeller et al. 2019).
+    pub fn uv_per_world(&self, t: usize) -> f32 {
+        let Some(uvs) = self.uvs.as_ref() else {
+            return 0.0;
+        };
+        let [a, b, c] = self.indices[t].map(|i| i as usize);
+        let [ta, tb, tc] = [uvs[a], uvs[b], uvs[c]].map(Vec2::from);
+        let uv_area = (tb - ta).perp_dot(tc - ta).abs();
+        let [pa, pb, pc] = self.triangle(t);
+        let area = (pb - pa).cross(pc - pa).length();
+        let r = (uv_area / area).sqrt();
+        if r.is_finite() {
+            r
+        } else {
+            0.0
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A right triangle of legs 2 whose texture coordinates are half its positions: 0.5
+    /// texture units per scene unit, whatever its orientation or winding; none without
+    /// coordinates, or where they collapse.
+    #[test]
+    fn uv_per_world_is_the_ratio_of_the_lengths() {
+        let mut m = Mesh {
+            positions: vec![[0.0; 3], [0.0, 0.0, 2.0], [0.0, 2.0, 0.0]],
+            uvs: Some(vec![[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]),
+            indices: vec![[0, 1, 2], [0, 0, 0]],
+            material_ids: vec![0, 0],
+            ..Mesh::default()
+        };
+        assert!((m.uv_per_world(0) - 0.5).abs() < 1e-7);
+        assert_eq!(m.uv_per_world(1), 0.0); // zero areas
+        m.uvs = None;
+        assert_eq!(m.uv_per_world(0), 0.0);
+    }
 
     #[test]
     fn uv_interpolates_with_the_barycentrics_of_shading_normal() {

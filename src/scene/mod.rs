@@ -50,6 +50,22 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Builds the MIP pyramids of every texture map shading filters
+    /// ([`MaterialTextures::filtered`]), in parallel, once per texture and colour space.
+    /// Loading does it; a render does it for a scene made otherwise (a no-op when built).
+    pub fn prepare_mips(&self) {
+        use rayon::prelude::*;
+        let mut maps: Vec<&TextureMap> = Vec::new();
+        for m in self.materials.iter().flat_map(|m| m.textures.filtered()) {
+            if !maps.iter().any(|o| {
+                std::sync::Arc::ptr_eq(&o.texture, &m.texture) && o.color_space == m.color_space
+            }) {
+                maps.push(m);
+            }
+        }
+        maps.par_iter().for_each(|m| m.prepare_mips());
+    }
+
     /// Indices of triangles whose material emits light and whose area is non-zero.
     pub fn emissive_triangles(&self) -> Vec<u32> {
         (0..self.mesh.triangle_count() as u32)

@@ -27,6 +27,9 @@ use glam::{Vec2, Vec3, Vec4};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
+mod mip;
+pub use mip::linear_to_srgb;
+
 /// Why an image file cannot be used as a texture. The message does not name the file (the
 /// loader's warning does).
 #[derive(Debug, thiserror::Error)]
@@ -108,6 +111,17 @@ enum Texels {
     F32(Vec<[f32; 4]>),
 }
 
+impl Texels {
+    /// Bytes the texels take.
+    fn bytes(&self) -> usize {
+        match self {
+            Texels::U8(t) => std::mem::size_of_val(t.as_slice()),
+            Texels::U16(t) => std::mem::size_of_val(t.as_slice()),
+            Texels::F32(t) => std::mem::size_of_val(t.as_slice()),
+        }
+    }
+}
+
 /// A decoded image, shared by the materials that use it.
 #[derive(Debug)]
 pub struct Texture {
@@ -118,6 +132,8 @@ pub struct Texture {
     texels: Texels,
     /// The encoded bytes of an image that has no file of its own (glTF buffers, data URIs).
     embedded: Option<Arc<[u8]>>,
+    /// Its MIP pyramids, built on first use.
+    mips: mip::Pyramids,
 }
 
 /// The sRGB transfer curve's inverse: encoded value in [0, 1] to linear.
@@ -214,6 +230,7 @@ impl Texture {
             has_alpha,
             texels,
             embedded: None,
+            mips: mip::Pyramids::default(),
         })
     }
 
@@ -237,6 +254,7 @@ impl Texture {
             has_alpha: crate::openexr::exr_has_channel(path, "A").map_err(message)?,
             texels: Texels::F32(img.data),
             embedded: None,
+            mips: mip::Pyramids::default(),
         })
     }
 
@@ -251,6 +269,7 @@ impl Texture {
                 has_alpha: true,
                 texels: Texels::U8(texels),
                 embedded: None,
+                mips: mip::Pyramids::default(),
             })
     }
 
@@ -317,33 +336,16 @@ impl Texture {
     /// `space` is [`ColorSpace::Srgb`] and the image is not float.
     #[inline]
     pub fn texel(&self, x: u32, y: u32, space: ColorSpace) -> Vec4 {
-        let i =
-            y.min(self.height - 1) as usize * self.width as usize + x.min(self.width - 1) as usize;
-        match &self.texels {
-            Texels::U8(t) => {
-                let [r, g, b, a] = t[i];
-                let alpha = f32::from(a) / 255.0;
-                if space == ColorSpace::Srgb {
-                    let lut = srgb_table();
-                    Vec4::new(lut[r as usize], lut[g as usize], lut[b as usize], alpha)
-                } else {
-                    Vec4::new(r as f32, g as f32, b as f32, a as f32) / 255.0
-                }
-            }
-            Texels::U16(t) => {
-                let c = Vec4::from(t[i].map(|v| f32::from(v) / 65535.0));
-                if space == ColorSpace::Srgb {
-                    Vec4::new(
-                        srgb_to_linear(c.x),
-                        srgb_to_linear(c.y),
-                        srgb_to_linear(c.z),
-                        c.w,
-                    )
-                } else {
-                    c
-                }
-            }
-            Texels::F32(t) => Vec4::from(t[i]),
+        self.base().texel(x, y, space)
+    }
+
+    /// The texture's own texels as a level.
+    #[inline]
+    fn base(&self) -> mip::LevelRef<'_> {
+        mip::LevelRef {
+            width: self.width,
+            height: self.height,
+            texels: &self.texels,
         }
     }
 
@@ -351,34 +353,63 @@ impl Texture {
     /// texel centres, repeating outside [0, 1] or, with `clamp`, extending the edge texels.
     /// Texels are decoded to linear before they are interpolated.
     pub fn sample(&self, uv: Vec2, space: ColorSpace, clamp: bool) -> Vec4 {
-        let uv = if uv.is_finite() { uv } else { Vec2::ZERO };
-        let uv = if clamp {
-            uv.clamp(Vec2::ZERO, Vec2::ONE)
-        } else {
-            uv
+        self.base().bilinear(lookup_uv(uv, clamp), space, clamp)
+    }
+
+    /// Trilinear lookup at MIP level `lod` (0: the texture's own texels, each level up half
+    /// the size; fractional levels blend the two around them): bilinear in both levels
+    /// ([`Texture::sample`] at level 0 and below, so `lod <= 0` gives exactly its value),
+    /// the top 1x1 level for every `lod` above it. The pyramid for `space` is built on first
+    /// use ([`Texture::prepare_mips`]).
+    pub fn sample_lod(&self, uv: Vec2, space: ColorSpace, clamp: bool, lod: f32) -> Vec4 {
+        if !(lod > 0.0) {
+            return self.sample(uv, space, clamp);
+        }
+        let levels = self.mips.levels(self.base(), space);
+        if levels.is_empty() {
+            return self.sample(uv, space, clamp);
+        }
+        let uv = lookup_uv(uv, clamp);
+        let lod = lod.min(levels.len() as f32);
+        let i = lod as usize; // floor: lod > 0
+        let level = |l: usize| match l {
+            0 => self.base(),
+            l => levels[l - 1].view(),
         };
-        let (w, h) = (self.width as f32, self.height as f32);
-        let x = uv.x * w - 0.5;
-        let y = (1.0 - uv.y) * h - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let wrap = |i: f32, n: u32| -> u32 {
-            let i = i as i64; // saturates
-            if clamp {
-                i.clamp(0, i64::from(n) - 1) as u32
-            } else {
-                i.rem_euclid(i64::from(n)) as u32
-            }
-        };
-        let (xa, xb) = (wrap(x0, self.width), wrap(x0 + 1.0, self.width));
-        let (ya, yb) = (wrap(y0, self.height), wrap(y0 + 1.0, self.height));
-        let top = self
-            .texel(xa, ya, space)
-            .lerp(self.texel(xb, ya, space), fx);
-        let bottom = self
-            .texel(xa, yb, space)
-            .lerp(self.texel(xb, yb, space), fx);
-        top.lerp(bottom, fy)
+        let a = level(i).bilinear(uv, space, clamp);
+        let f = lod - i as f32;
+        if i == levels.len() || f == 0.0 {
+            return a;
+        }
+        a.lerp(level(i + 1).bilinear(uv, space, clamp), f)
+    }
+
+    /// Builds the MIP pyramid [`Texture::sample_lod`] reads in `space` now, if it is not
+    /// built yet (scene loading does it for every map, in parallel, so renders do not wait).
+    pub fn prepare_mips(&self, space: ColorSpace) {
+        self.mips.levels(self.base(), space);
+    }
+
+    /// MIP levels above the texture's own texels (0 for a 1x1 texture).
+    pub fn mip_levels(&self) -> u32 {
+        32 - self.width.max(self.height).leading_zeros() - 1
+    }
+
+    /// Bytes its texels take, and its MIP pyramids built so far.
+    pub fn bytes(&self) -> usize {
+        self.texels.bytes() + self.mips.bytes()
+    }
+}
+
+/// Texture coordinates as the lookups take them: finite (else (0, 0)), and in [0, 1] where
+/// `clamp`.
+#[inline]
+fn lookup_uv(uv: Vec2, clamp: bool) -> Vec2 {
+    let uv = if uv.is_finite() { uv } else { Vec2::ZERO };
+    if clamp {
+        uv.clamp(Vec2::ZERO, Vec2::ONE)
+    } else {
+        uv
     }
 }
 
@@ -477,16 +508,45 @@ impl TextureMap {
         uv * self.options.scale + self.options.offset
     }
 
-    /// Linear RGBA at `uv` (a mesh's texture coordinates).
+    /// Linear RGBA at `uv` (a mesh's texture coordinates), from the full-resolution texels.
     pub fn sample(&self, uv: Vec2) -> Vec4 {
-        self.texture
-            .sample(self.transform(uv), self.color_space, self.options.clamp)
-            * self.options.factor
+        self.sample_at(uv, 0.0)
+    }
+
+    /// The MIP level whose texels are `uv_width` wide, `uv_width` in the mesh's texture
+    /// coordinates (the lookup's footprint, [`crate::render::Footprint`]): log2 of the
+    /// texels of the largest axis it covers, after `-s`. 0 or below: the texture's own
+    /// texels.
+    #[inline]
+    pub fn lod(&self, uv_width: f32) -> f32 {
+        if !(uv_width > 0.0) {
+            return 0.0;
+        }
+        let scale = self.options.scale.abs().max_element();
+        let texels = self.texture.width.max(self.texture.height) as f32;
+        (uv_width * scale * texels).log2()
+    }
+
+    /// Linear RGBA at `uv` filtered over a footprint `uv_width` wide: trilinear between the
+    /// MIP levels around [`TextureMap::lod`] (`uv_width` 0: [`TextureMap::sample`]).
+    #[inline]
+    pub fn sample_at(&self, uv: Vec2, uv_width: f32) -> Vec4 {
+        self.texture.sample_lod(
+            self.transform(uv),
+            self.color_space,
+            self.options.clamp,
+            self.lod(uv_width),
+        ) * self.options.factor
     }
 
     /// The scalar channel at `uv` (alpha and bump maps).
     pub fn scalar(&self, uv: Vec2) -> f32 {
-        let c = self.sample(uv);
+        self.scalar_at(uv, 0.0)
+    }
+
+    /// The scalar channel at `uv`, filtered over `uv_width` as [`TextureMap::sample_at`].
+    pub fn scalar_at(&self, uv: Vec2, uv_width: f32) -> f32 {
+        let c = self.sample_at(uv, uv_width);
         match self.channel {
             Channel::R => c.x,
             Channel::G => c.y,
@@ -499,16 +559,24 @@ impl TextureMap {
     /// Height (times `-bm`) and its gradient in (u, v) at `uv`, by central differences one
     /// texel apart.
     pub fn bump(&self, uv: Vec2) -> BumpSample {
+        self.bump_at(uv, 0.0)
+    }
+
+    /// [`TextureMap::bump`] filtered over `uv_width`: heights from the MIP level of that
+    /// footprint, differences a footprint apart (one texel at least), so the gradient is that
+    /// of the filtered height field, not noise of the texels under one lookup.
+    pub fn bump_at(&self, uv: Vec2, uv_width: f32) -> BumpSample {
         let bm = self.options.bump_multiplier;
         let s = self.options.scale;
-        // One texel in the mesh's coordinates (the texture's are scaled by `-s`).
-        let du = 1.0 / (self.texture.width as f32 * s.x.abs().max(1e-6));
-        let dv = 1.0 / (self.texture.height as f32 * s.y.abs().max(1e-6));
-        let h = |d: Vec2| self.scalar(uv + d);
+        // One texel in the mesh's coordinates (the texture's are scaled by `-s`), or the
+        // footprint (in the mesh's coordinates already) where it is wider.
+        let du = (1.0 / (self.texture.width as f32 * s.x.abs().max(1e-6))).max(uv_width);
+        let dv = (1.0 / (self.texture.height as f32 * s.y.abs().max(1e-6))).max(uv_width);
+        let h = |d: Vec2| self.scalar_at(uv + d, uv_width);
         let gu = (h(Vec2::new(du, 0.0)) - h(Vec2::new(-du, 0.0))) / (2.0 * du);
         let gv = (h(Vec2::new(0.0, dv)) - h(Vec2::new(0.0, -dv))) / (2.0 * dv);
         BumpSample {
-            height: bm * self.scalar(uv),
+            height: bm * self.scalar_at(uv, uv_width),
             gradient: bm * Vec2::new(gu, gv),
         }
     }
@@ -516,10 +584,20 @@ impl TextureMap {
     /// The tangent-space normal at `uv`: `2 c - 1` per channel, normalised (+z if it is
     /// zero).
     pub fn normal(&self, uv: Vec2) -> Vec3 {
-        let c = self.sample(uv);
+        self.normal_at(uv, 0.0)
+    }
+
+    /// [`TextureMap::normal`] of the texels filtered over `uv_width` (their mean, normalised).
+    pub fn normal_at(&self, uv: Vec2, uv_width: f32) -> Vec3 {
+        let c = self.sample_at(uv, uv_width);
         (2.0 * c.truncate() - Vec3::ONE)
             .try_normalize()
             .unwrap_or(Vec3::Z)
+    }
+
+    /// Builds the MIP pyramid its lookups read ([`Texture::prepare_mips`]).
+    pub fn prepare_mips(&self) {
+        self.texture.prepare_mips(self.color_space);
     }
 }
 
@@ -543,6 +621,21 @@ pub struct MaterialTextures {
 }
 
 impl MaterialTextures {
+    /// The maps shading reads with a footprint, MIP-mapped: every slot but alpha, which the
+    /// traversal's cut-outs read at full resolution (they have no footprint, and must agree
+    /// for every ray and backend).
+    pub fn filtered(&self) -> impl Iterator<Item = &TextureMap> {
+        [
+            &self.diffuse,
+            &self.specular,
+            &self.bump,
+            &self.normal,
+            &self.metallic_roughness,
+        ]
+        .into_iter()
+        .flatten()
+    }
+
     /// True if no slot is used.
     pub fn is_empty(&self) -> bool {
         self.diffuse.is_none()

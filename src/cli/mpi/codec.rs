@@ -600,6 +600,7 @@ mod tests {
             order: Order::Clustered,
             seed: 9,
             shadow_clusters: false,
+            texture_filter: clustray::render::TextureFilter::Bilinear,
             ..RenderSettings::default()
         };
         let mut scene = clustray::scene::load_obj(

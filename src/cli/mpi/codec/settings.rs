@@ -3,7 +3,7 @@
 
 use super::{Reader, Writer};
 use clustray::cluster::{ClusterParams, Order};
-use clustray::render::RenderSettings;
+use clustray::render::{RenderSettings, TextureFilter};
 use clustray::scene::CameraDesc;
 use clustray::sky::Sky;
 use glam::Vec3;
@@ -70,6 +70,7 @@ struct_field!(RenderSettings {
     shadow_clusters,
     camera,
     sky,
+    texture_filter,
 });
 struct_field!(ClusterParams {
     angle_deg,
@@ -137,6 +138,23 @@ impl Field for Order {
     }
     fn get(r: &mut Reader) -> Result<Order, String> {
         order_of(r.u8()?).ok_or_else(|| "bad order code from rank 0".into())
+    }
+}
+
+/// One byte: 0 trilinear, 1 bilinear.
+impl Field for TextureFilter {
+    fn put(&self, w: &mut Writer) {
+        w.u8(match self {
+            TextureFilter::Trilinear => 0,
+            TextureFilter::Bilinear => 1,
+        });
+    }
+    fn get(r: &mut Reader) -> Result<TextureFilter, String> {
+        match r.u8()? {
+            0 => Ok(TextureFilter::Trilinear),
+            1 => Ok(TextureFilter::Bilinear),
+            c => Err(format!("bad texture filter code {c} from rank 0")),
+        }
     }
 }
 
