@@ -31,15 +31,20 @@ fn tangents(mesh: &Mesh, t: usize) -> Option<(Vec3, Vec3)> {
 }
 
 /// The shading normal `ns` of triangle `t` at texture coordinates `uv`, perturbed by the
-/// material's normal or bump map (unchanged if it has neither), both read filtered over a
-/// footprint `uv_width` wide ([`crate::render::Footprint`]; 0: full resolution); `ng` is the
-/// geometric normal on `ns`'s side.
+/// material's normal or bump map (unchanged if it has neither), both read at full
+/// resolution; `ng` is the geometric normal on `ns`'s side.
+///
+/// Why not MIP-mapped like colour maps: filtering a height or normal field flattens it, and
+/// the detail lost would have darkened the surface (normals tilted off the light, paths ending
+/// below the horizon): on Sibenik, bump maps read from the footprint's MIP level brightened
+/// the picture by 20% against the full-resolution one, which is what Mitsuba 3 matches, and
+/// shading cost 1.7x more. Turning the lost detail into roughness (Toksvig, LEAN mapping) is
+/// the known remedy, not done here.
 pub fn perturb(
     mesh: &Mesh,
     t: usize,
     textures: &MaterialTextures,
     uv: Vec2,
-    uv_width: f32,
     ns: Vec3,
     ng: Vec3,
 ) -> Vec3 {
@@ -55,10 +60,10 @@ pub fn perturb(
         };
         let bit = ns.cross(tan);
         let bit = if bit.dot(dpdv) < 0.0 { -bit } else { bit };
-        let m = map.normal_at(uv, uv_width);
+        let m = map.normal(uv);
         tan * m.x + bit * m.y + ns * m.z
     } else if let Some(map) = &textures.bump {
-        let g = map.bump_at(uv, uv_width).gradient;
+        let g = map.bump(uv).gradient;
         let side = dpdu.cross(dpdv).dot(ns).signum();
         (dpdu + ns * g.x).cross(dpdv + ns * g.y) * side
     } else {

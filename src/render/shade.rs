@@ -134,7 +134,7 @@ impl SurfaceHit {
         } else {
             0.0
         };
-        let ns = super::bump::perturb(&scene.mesh, t, textures, uv, uv_width, ns, ng);
+        let ns = super::bump::perturb(&scene.mesh, t, textures, uv, ns, ng);
         Some(SurfaceHit {
             uv,
             uv_width,

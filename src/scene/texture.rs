@@ -372,16 +372,17 @@ impl Texture {
         let uv = lookup_uv(uv, clamp);
         let lod = lod.min(levels.len() as f32);
         let i = lod as usize; // floor: lod > 0
-        let level = |l: usize| match l {
-            0 => self.base(),
-            l => levels[l - 1].view(),
+                              // The levels above the texture's own texels hold linear values.
+        let at = |l: usize| match l {
+            0 => self.base().bilinear(uv, space, clamp),
+            l => levels[l - 1].view().bilinear(uv, ColorSpace::Linear, clamp),
         };
-        let a = level(i).bilinear(uv, space, clamp);
+        let a = at(i);
         let f = lod - i as f32;
         if i == levels.len() || f == 0.0 {
             return a;
         }
-        a.lerp(level(i + 1).bilinear(uv, space, clamp), f)
+        a.lerp(at(i + 1), f)
     }
 
     /// Builds the MIP pyramid [`Texture::sample_lod`] reads in `space` now, if it is not
@@ -541,12 +542,7 @@ impl TextureMap {
 
     /// The scalar channel at `uv` (alpha and bump maps).
     pub fn scalar(&self, uv: Vec2) -> f32 {
-        self.scalar_at(uv, 0.0)
-    }
-
-    /// The scalar channel at `uv`, filtered over `uv_width` as [`TextureMap::sample_at`].
-    pub fn scalar_at(&self, uv: Vec2, uv_width: f32) -> f32 {
-        let c = self.sample_at(uv, uv_width);
+        let c = self.sample(uv);
         match self.channel {
             Channel::R => c.x,
             Channel::G => c.y,
@@ -559,24 +555,16 @@ impl TextureMap {
     /// Height (times `-bm`) and its gradient in (u, v) at `uv`, by central differences one
     /// texel apart.
     pub fn bump(&self, uv: Vec2) -> BumpSample {
-        self.bump_at(uv, 0.0)
-    }
-
-    /// [`TextureMap::bump`] filtered over `uv_width`: heights from the MIP level of that
-    /// footprint, differences a footprint apart (one texel at least), so the gradient is that
-    /// of the filtered height field, not noise of the texels under one lookup.
-    pub fn bump_at(&self, uv: Vec2, uv_width: f32) -> BumpSample {
         let bm = self.options.bump_multiplier;
         let s = self.options.scale;
-        // One texel in the mesh's coordinates (the texture's are scaled by `-s`), or the
-        // footprint (in the mesh's coordinates already) where it is wider.
-        let du = (1.0 / (self.texture.width as f32 * s.x.abs().max(1e-6))).max(uv_width);
-        let dv = (1.0 / (self.texture.height as f32 * s.y.abs().max(1e-6))).max(uv_width);
-        let h = |d: Vec2| self.scalar_at(uv + d, uv_width);
+        // One texel in the mesh's coordinates (the texture's are scaled by `-s`).
+        let du = 1.0 / (self.texture.width as f32 * s.x.abs().max(1e-6));
+        let dv = 1.0 / (self.texture.height as f32 * s.y.abs().max(1e-6));
+        let h = |d: Vec2| self.scalar(uv + d);
         let gu = (h(Vec2::new(du, 0.0)) - h(Vec2::new(-du, 0.0))) / (2.0 * du);
         let gv = (h(Vec2::new(0.0, dv)) - h(Vec2::new(0.0, -dv))) / (2.0 * dv);
         BumpSample {
-            height: bm * self.scalar_at(uv, uv_width),
+            height: bm * self.scalar(uv),
             gradient: bm * Vec2::new(gu, gv),
         }
     }
@@ -584,12 +572,7 @@ impl TextureMap {
     /// The tangent-space normal at `uv`: `2 c - 1` per channel, normalised (+z if it is
     /// zero).
     pub fn normal(&self, uv: Vec2) -> Vec3 {
-        self.normal_at(uv, 0.0)
-    }
-
-    /// [`TextureMap::normal`] of the texels filtered over `uv_width` (their mean, normalised).
-    pub fn normal_at(&self, uv: Vec2, uv_width: f32) -> Vec3 {
-        let c = self.sample_at(uv, uv_width);
+        let c = self.sample(uv);
         (2.0 * c.truncate() - Vec3::ONE)
             .try_normalize()
             .unwrap_or(Vec3::Z)
@@ -621,19 +604,15 @@ pub struct MaterialTextures {
 }
 
 impl MaterialTextures {
-    /// The maps shading reads with a footprint, MIP-mapped: every slot but alpha, which the
-    /// traversal's cut-outs read at full resolution (they have no footprint, and must agree
-    /// for every ray and backend).
+    /// The maps shading reads with a footprint, MIP-mapped: the colour, specular and
+    /// metallic-roughness maps. Alpha cut-outs are read at full resolution by the traversal
+    /// (it has no footprint, and every ray and backend must see the same holes), bump and
+    /// normal maps by [`crate::render::bump::perturb`] (filtering them flattens the surface:
+    /// its documentation says why not).
     pub fn filtered(&self) -> impl Iterator<Item = &TextureMap> {
-        [
-            &self.diffuse,
-            &self.specular,
-            &self.bump,
-            &self.normal,
-            &self.metallic_roughness,
-        ]
-        .into_iter()
-        .flatten()
+        [&self.diffuse, &self.specular, &self.metallic_roughness]
+            .into_iter()
+            .flatten()
     }
 
     /// True if no slot is used.

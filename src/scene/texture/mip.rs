@@ -3,11 +3,13 @@
 //! few texels of a smaller image that already hold their mean.
 //!
 //! A level's texel is the box mean of the 2x2 (3 where a size is odd) texels under it, taken
-//! in the colour space a map reads the texture in and stored back at the file's precision:
-//! an sRGB colour map is averaged in linear light and re-encoded, as GPUs build sRGB MIP chains
-//! (averaging the encoded bytes darkens every edge between light and dark). So one pyramid is
-//! built per colour space a texture is read in, on first use or at load
-//! ([`super::Texture::prepare_mips`]), each level in parallel.
+//! in the colour space a map reads the texture in: an sRGB colour map is averaged in linear
+//! light (averaging the encoded bytes darkens every edge between light and dark). Levels hold
+//! linear values, 16-bit for 8- and 16-bit images, float for float ones: re-encoding them as
+//! 8-bit sRGB, as GPUs do, would brighten a black-and-white checker's mean by 0.6% (the
+//! nearest code to linear 0.5 is 0.503). So one pyramid is built per colour space a texture
+//! is read in, on first use or at load ([`super::Texture::prepare_mips`]), each level in
+//! parallel; an 8-bit texture's pyramids add two thirds of its own size each.
 
 use super::{srgb_table, srgb_to_linear, ColorSpace, Texels};
 use glam::Vec4;
@@ -97,7 +99,7 @@ impl LevelRef<'_> {
     }
 
     /// The level above: half the size (rounded down, at least 1), each texel the mean of the
-    /// texels under it in `space`, at the same precision.
+    /// texels under it read in `space`, stored linear (16-bit, or float for float texels).
     fn reduce(&self, space: ColorSpace) -> Level {
         let (sw, sh) = (self.width, self.height);
         let (dw, dh) = ((sw / 2).max(1), (sh / 2).max(1));
@@ -118,18 +120,15 @@ impl LevelRef<'_> {
             sum / (xs.len() * ys.len()) as f32
         };
         let n = dw as usize * dh as usize;
-        let srgb = space == ColorSpace::Srgb;
         let texels = match self.texels {
-            Texels::U8(_) => Texels::U8(
+            Texels::U8(_) | Texels::U16(_) => Texels::U16(
                 (0..n)
                     .into_par_iter()
-                    .map(|i| encode(mean(i), srgb, 255.0).map(|v| v as u8))
-                    .collect(),
-            ),
-            Texels::U16(_) => Texels::U16(
-                (0..n)
-                    .into_par_iter()
-                    .map(|i| encode(mean(i), srgb, 65535.0).map(|v| v as u16))
+                    .map(|i| {
+                        mean(i)
+                            .to_array()
+                            .map(|v| (v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16)
+                    })
                     .collect(),
             ),
             Texels::F32(_) => {
@@ -142,22 +141,6 @@ impl LevelRef<'_> {
             texels,
         }
     }
-}
-
-/// Linear RGBA to integer codes out of `max` (RGB sRGB-encoded when `srgb`; alpha linear),
-/// rounded to nearest.
-#[inline]
-fn encode(c: Vec4, srgb: bool, max: f32) -> [u32; 4] {
-    let code = |v: f32, curve: bool| {
-        let e = if curve { linear_to_srgb(v) } else { v };
-        (e.clamp(0.0, 1.0) * max + 0.5) as u32
-    };
-    [
-        code(c.x, srgb),
-        code(c.y, srgb),
-        code(c.z, srgb),
-        code(c.w, false),
-    ]
 }
 
 /// One level above the texture's own texels.
@@ -200,7 +183,8 @@ impl std::fmt::Debug for Pyramids {
 
 impl Pyramids {
     /// The levels above `base` read in `space` (level 1 first, 1x1 last; empty for a 1x1
-    /// texture), built on first use.
+    /// texture), built on first use. Their texels are linear: read them with
+    /// [`ColorSpace::Linear`].
     pub(super) fn levels(&self, base: LevelRef, space: ColorSpace) -> &[Level] {
         let cell = match space {
             ColorSpace::Srgb => &self.srgb,
@@ -209,11 +193,14 @@ impl Pyramids {
         cell.get_or_init(|| {
             let mut levels: Vec<Level> = Vec::new();
             loop {
-                let below = levels.last().map_or(base, Level::view);
+                let (below, below_space) = match levels.last() {
+                    None => (base, space),
+                    Some(l) => (l.view(), ColorSpace::Linear),
+                };
                 if below.width == 1 && below.height == 1 {
                     return levels;
                 }
-                let up = below.reduce(space);
+                let up = below.reduce(below_space);
                 levels.push(up);
             }
         })
@@ -251,19 +238,19 @@ mod tests {
         Texture::from_rgba8(n, n, t).expect("texture")
     }
 
-    /// Black and white average to half the light, not to half the code: sRGB code 188
-    /// (linear 0.5029, the nearest code to 0.5), where averaging the bytes would give 128
-    /// (linear 0.216). Read linearly, the same texels average to code 128.
+    /// Black and white average to half the light, not to half the code (sRGB code 128 is
+    /// linear 0.216), and are kept at 16 bits: no 8-bit code rounds the mean (the nearest is
+    /// linear 0.503). Read linearly, the same texels also average to 0.5.
     #[test]
     fn srgb_levels_average_light_not_codes() {
         let t = checker(2);
         assert_eq!(t.mip_levels(), 1);
         let uv = Vec2::new(0.3, 0.6);
         let srgb = t.sample_lod(uv, ColorSpace::Srgb, false, 1.0);
-        assert!((srgb.x - 0.5).abs() < 0.004, "{srgb}");
+        assert!((srgb.x - 0.5).abs() < 1e-4, "{srgb}");
         assert_eq!(srgb.w, 1.0);
         let linear = t.sample_lod(uv, ColorSpace::Linear, false, 1.0);
-        assert!((linear.x - 128.0 / 255.0).abs() < 1e-6, "{linear}");
+        assert!((linear.x - 0.5).abs() < 1e-4, "{linear}");
         // The encoding round-trips: the curve and its inverse.
         for c in [0.0, 0.001, 0.2, 0.5, 1.0] {
             assert!((srgb_to_linear(linear_to_srgb(c)) - c).abs() < 1e-6);
@@ -320,8 +307,9 @@ mod tests {
         let want = t.texel(0, 0, ColorSpace::Srgb);
         for lod in [0.0, 0.7, 1.0, 1.5, 2.0, 9.0] {
             let got = t.sample_lod(Vec2::new(0.9, 0.1), ColorSpace::Srgb, false, lod);
+            // Levels are 16-bit: within half a code.
             assert!(
-                (got - want).abs().max_element() < 1e-6,
+                (got - want).abs().max_element() < 1e-5,
                 "{lod}: {got} {want}"
             );
         }
@@ -346,7 +334,7 @@ mod tests {
         assert_eq!(scaled.lod(4.0 / 256.0), 3.0);
         // The checker's mean at any footprint wider than two texels.
         let c = m.sample_at(Vec2::new(0.1, 0.2), 64.0 / 256.0);
-        assert!((c.x - 0.5).abs() < 0.004, "{c}");
+        assert!((c.x - 0.5).abs() < 1e-4, "{c}");
         // No footprint: the full-resolution lookup, bit for bit.
         let uv = Vec2::new(0.123, 0.456);
         assert_eq!(m.sample_at(uv, 0.0), m.sample(uv));
