@@ -63,7 +63,7 @@ pub fn perturb(
         let m = map.normal(uv);
         tan * m.x + bit * m.y + ns * m.z
     } else if let Some(map) = &textures.bump {
-        let g = map.bump(uv).gradient;
+        let g = map.bump_gradient(uv);
         let side = dpdu.cross(dpdv).dot(ns).signum();
         (dpdu + ns * g.x).cross(dpdv + ns * g.y) * side
     } else {

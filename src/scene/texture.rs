@@ -103,9 +103,12 @@ impl Default for MapOptions {
     }
 }
 
-/// Texel storage at the file's precision, RGBA, rows from the top of the image.
+/// Texel storage at the file's precision, rows from the top of the image: RGBA, or one byte
+/// per texel for 8-bit grey images without alpha (bump maps, masks: a quarter of the memory
+/// and of the cache lines a lookup touches).
 #[derive(Debug)]
 enum Texels {
+    L8(Vec<u8>),
     U8(Vec<[u8; 4]>),
     U16(Vec<[u16; 4]>),
     F32(Vec<[f32; 4]>),
@@ -115,6 +118,7 @@ impl Texels {
     /// Bytes the texels take.
     fn bytes(&self) -> usize {
         match self {
+            Texels::L8(t) => t.len(),
             Texels::U8(t) => std::mem::size_of_val(t.as_slice()),
             Texels::U16(t) => std::mem::size_of_val(t.as_slice()),
             Texels::F32(t) => std::mem::size_of_val(t.as_slice()),
@@ -221,6 +225,7 @@ impl Texture {
             D::ImageLuma16(_) | D::ImageLumaA16(_) | D::ImageRgb16(_) | D::ImageRgba16(_) => {
                 Texels::U16(img.to_rgba16().pixels().map(|p| p.0).collect())
             }
+            D::ImageLuma8(g) => Texels::L8(g.as_raw().clone()),
             _ => Texels::U8(img.to_rgba8().pixels().map(|p| p.0).collect()),
         };
         Ok(Texture {
@@ -555,6 +560,16 @@ impl TextureMap {
     /// Height (times `-bm`) and its gradient in (u, v) at `uv`, by central differences one
     /// texel apart.
     pub fn bump(&self, uv: Vec2) -> BumpSample {
+        BumpSample {
+            height: self.options.bump_multiplier * self.scalar(uv),
+            gradient: self.bump_gradient(uv),
+        }
+    }
+
+    /// The gradient of [`TextureMap::bump`] alone (four lookups, not five): all the shading
+    /// normal needs.
+    #[inline]
+    pub fn bump_gradient(&self, uv: Vec2) -> Vec2 {
         let bm = self.options.bump_multiplier;
         let s = self.options.scale;
         // One texel in the mesh's coordinates (the texture's are scaled by `-s`).
@@ -563,10 +578,7 @@ impl TextureMap {
         let h = |d: Vec2| self.scalar(uv + d);
         let gu = (h(Vec2::new(du, 0.0)) - h(Vec2::new(-du, 0.0))) / (2.0 * du);
         let gv = (h(Vec2::new(0.0, dv)) - h(Vec2::new(0.0, -dv))) / (2.0 * dv);
-        BumpSample {
-            height: bm * self.scalar(uv),
-            gradient: bm * Vec2::new(gu, gv),
-        }
+        bm * Vec2::new(gu, gv)
     }
 
     /// The tangent-space normal at `uv`: `2 c - 1` per channel, normalised (+z if it is
@@ -658,6 +670,31 @@ mod tests {
             )
             .unwrap(),
         )
+    }
+
+    /// A grey image without alpha is kept at one byte per texel and reads exactly as the
+    /// same texels as RGBA do, in both colour spaces.
+    #[test]
+    fn grey_images_keep_one_byte_per_texel_and_read_as_rgba() {
+        let grey = image::GrayImage::from_raw(3, 1, vec![10, 128, 250]).expect("image");
+        let mut png = std::io::Cursor::new(Vec::new());
+        grey.write_to(&mut png, image::ImageFormat::Png)
+            .expect("png");
+        let t = Texture::decode(Path::new("g.png"), &png.into_inner()).expect("decode");
+        assert!(matches!(t.texels, Texels::L8(_)));
+        assert_eq!(t.bytes(), 3);
+        assert!(!t.has_alpha());
+        let rgba = Texture::from_rgba8(3, 1, [10, 128, 250].map(|v| [v, v, v, 255]).to_vec())
+            .expect("texture");
+        for space in [ColorSpace::Srgb, ColorSpace::Linear] {
+            for x in 0..3 {
+                assert_eq!(t.texel(x, 0, space), rgba.texel(x, 0, space));
+            }
+            for u in [0.0, 0.2, 0.5, 0.77, 1.3] {
+                let uv = Vec2::new(u, 0.5);
+                assert_eq!(t.sample(uv, space, false), rgba.sample(uv, space, false));
+            }
+        }
     }
 
     #[test]

@@ -42,6 +42,16 @@ impl LevelRef<'_> {
         let i =
             y.min(self.height - 1) as usize * self.width as usize + x.min(self.width - 1) as usize;
         match self.texels {
+            Texels::L8(t) => {
+                let l = t[i];
+                if space == ColorSpace::Srgb {
+                    let v = srgb_table()[l as usize];
+                    Vec4::new(v, v, v, 1.0)
+                } else {
+                    let v = l as f32;
+                    Vec4::new(v, v, v, 255.0) / 255.0
+                }
+            }
             Texels::U8(t) => {
                 let [r, g, b, a] = t[i];
                 let alpha = f32::from(a) / 255.0;
@@ -121,7 +131,7 @@ impl LevelRef<'_> {
         };
         let n = dw as usize * dh as usize;
         let texels = match self.texels {
-            Texels::U8(_) | Texels::U16(_) => Texels::U16(
+            Texels::L8(_) | Texels::U8(_) | Texels::U16(_) => Texels::U16(
                 (0..n)
                     .into_par_iter()
                     .map(|i| {
