@@ -2,6 +2,7 @@
 //! proportion to power (area x max emission), the scene's punctual lights (points, spots,
 //! directional: delta lights, chosen against the triangles by power), and the sky.
 
+use super::alias::AliasTable;
 use super::bsdf;
 use super::offset::offset_origin;
 use super::sampler::VertexSamples;
@@ -33,48 +34,24 @@ struct Emitter {
     pdf_area: f32,
 }
 
-/// The scene's lights: its emissive triangles, with a power CDF, and its sky. Next-event
-/// estimation picks the sky with probability `p_sky` (1/2 when both are sampled, 0 for a black
-/// or constant sky) and the triangles otherwise, and every pdf it reports includes that
-/// choice, so the MIS weights of emitters hit and rays escaping to the sky match.
+/// The scene's lights: its emissive triangles, picked by power (an alias table), and its
+/// sky. Next-event estimation picks the sky with probability `p_sky` (1/2 when both are
+/// sampled, 0 for a black or constant sky) and the triangles otherwise, and every pdf it
+/// reports includes that choice, so the MIS weights of emitters hit and rays escaping to the
+/// sky match.
 #[derive(Clone, Debug)]
 pub struct Lights {
     tris: Vec<u32>,
-    cdf: Vec<f32>,
+    /// Picks an emitter by power.
+    by_power: AliasTable,
     emitters: Vec<Emitter>,
-    /// Punctual lights, their power CDF, and the probability of picking one of them rather
-    /// than a triangle (0 without any: the triangles' numbers are then untouched).
+    /// Punctual lights, their table by power, and the probability of picking one of them
+    /// rather than a triangle (0 without any: the triangles' numbers are then untouched).
     punctual: Vec<PunctualLight>,
-    punctual_cdf: Vec<f32>,
+    punctual_by_power: AliasTable,
     p_punctual: f32,
     sky: crate::sky::Sky,
     p_sky: f32,
-}
-
-/// The normalised cumulative sums of `powers` (each light's probability of being picked is its
-/// share of the total) and the total; all 1 when the total is 0.
-fn power_cdf(powers: impl Iterator<Item = f64>) -> (Vec<f32>, f64) {
-    let powers: Vec<f64> = powers.collect();
-    let total: f64 = powers.iter().sum();
-    let mut acc = 0.0f64;
-    let cdf = powers
-        .iter()
-        .map(|&p| {
-            acc += p;
-            if total > 0.0 {
-                (acc / total) as f32
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    (cdf, total)
-}
-
-/// The light `u` (uniform in [0, 1)) picks from `cdf` (at most index `last`).
-#[inline]
-fn pick(cdf: &[f32], u: f32, last: usize) -> usize {
-    cdf.partition_point(|&c| c <= u).min(last)
 }
 
 /// Winding normal (unnormalised, length = 2 x area) of triangle `t`.
@@ -96,7 +73,8 @@ impl Lights {
                 scene.mesh.triangle_area(t as usize) * m.emission.max_element()
             })
             .collect();
-        let (cdf, total) = power_cdf(power.iter().map(|&p| p as f64));
+        let (by_power, total) =
+            AliasTable::new(&power.iter().map(|&p| f64::from(p)).collect::<Vec<_>>());
         let emitters = tris
             .iter()
             .zip(&power)
@@ -118,18 +96,22 @@ impl Lights {
             && (sky.sun().is_some() || matches!(sky.background(), crate::sky::Background::Map(_)));
         // Punctual lights against the triangles by power (a triangle emits pi A L).
         let punctual = scene.punctual_lights.clone();
-        let (punctual_cdf, p_punctual) = if punctual.is_empty() {
-            (Vec::new(), 0.0)
+        let (punctual_by_power, p_punctual) = if punctual.is_empty() {
+            (AliasTable::default(), 0.0)
         } else {
             let radius = 0.5 * scene.mesh.bounds().extent().length();
-            let (cdf, sum) = power_cdf(punctual.iter().map(|l| f64::from(l.power(radius))));
+            let powers: Vec<f64> = punctual
+                .iter()
+                .map(|l| f64::from(l.power(radius)))
+                .collect();
+            let (table, sum) = AliasTable::new(&powers);
             let tri_power = std::f64::consts::PI * total;
             let p = if tris.is_empty() || !(tri_power > 0.0) {
                 1.0
             } else {
                 (sum / (sum + tri_power)) as f32
             };
-            (cdf, p)
+            (table, p)
         };
         let local = !tris.is_empty() || !punctual.is_empty();
         let p_sky = match (local, sampled_sky) {
@@ -139,10 +121,10 @@ impl Lights {
         };
         Lights {
             tris,
-            cdf,
+            by_power,
             emitters,
             punctual,
-            punctual_cdf,
+            punctual_by_power,
             p_punctual,
             sky: sky.clone(),
             p_sky,
@@ -184,9 +166,7 @@ impl Lights {
     /// Samples a point on an emitter with three uniform numbers.
     #[inline]
     pub fn sample(&self, u_pick: f32, u1: f32, u2: f32) -> Option<LightSample> {
-        let last = self.emitters.len().checked_sub(1)?;
-        let i = pick(&self.cdf, u_pick, last);
-        let e = &self.emitters[i];
+        let e = &self.emitters[self.by_power.pick(u_pick)?];
         let [a, b, c] = e.vertices;
         let su = u1.sqrt();
         let (ba, bb) = (1.0 - su, u2 * su);
@@ -270,17 +250,9 @@ pub fn next_event(
     let p_punctual = lights.p_punctual;
     if p_punctual > 0.0 {
         if u_pick < p_punctual {
-            let u = u_pick / p_punctual;
-            let last = lights.punctual.len() - 1;
-            let i = pick(&lights.punctual_cdf, u, last);
-            let prob = (lights.punctual_cdf[i]
-                - if i == 0 {
-                    0.0
-                } else {
-                    lights.punctual_cdf[i - 1]
-                })
-                * p_punctual
-                * (1.0 - p_sky);
+            let table = &lights.punctual_by_power;
+            let i = table.pick(u_pick / p_punctual)?;
+            let prob = table.prob(i) * p_punctual * (1.0 - p_sky);
             return punctual_event(&lights.punctual[i], prob, mat, p, wo, ns, ng);
         }
         u_pick = (u_pick - p_punctual) / (1.0 - p_punctual);

@@ -3,6 +3,7 @@
 //! and shade cluster by cluster → store the next rays).
 
 pub mod accum;
+pub mod alias;
 pub mod auto;
 pub mod bsdf;
 pub mod bump;
