@@ -30,7 +30,7 @@
 //!     clustray's fixed cut-off of 0.5 falls at the file's); BLEND is approximated by the same
 //!     cut-out at 0.5 (a warning); `doubleSided` needs nothing: clustray's surfaces are
 //!     two-sided, its emitters one-sided;
-//!   * normal textures (tangent space; their `scale` other than 1 is warned about);
+//!   * normal textures (tangent space, `scale` multiplying the decoded x and y);
 //!   * `KHR_texture_transform`: the base colour texture's transform is applied to the
 //!     texture coordinates of the primitives using the material (its other textures are
 //!     expected to share it; a warning where they do not);
@@ -602,7 +602,10 @@ impl UvUse {
     }
 
     /// `KHR_texture_transform`: scale, then rotate (counter-clockwise in the image, which is
-    /// clockwise in (u, v) with v down), then offset.
+    /// clockwise in (u, v) with v down), then offset. The rotation's sign is the one Babylon,
+    /// three.js, Blender's importer and exporter and the TextureTransformTest sample model
+    /// agree on; the GLSL listing in the extension's text has the opposite one
+    /// (KhronosGroup/glTF issue 1563, open).
     fn transform(&self, uv: Vec2) -> Vec2 {
         let s = uv * self.scale;
         let (sin, cos) = self.rotation.sin_cos();
@@ -782,18 +785,12 @@ fn convert_materials(
                 warnings,
                 &format!("the normal map of material '{name}'"),
             ) {
-                if (n.scale() - 1.0).abs() > 1e-6 {
-                    warnings.push(Warning::new(
-                        WarningKind::UnsupportedOption,
-                        path,
-                        None,
-                        format!(
-                            "material '{name}': normal texture scale {} read as 1",
-                            n.scale()
-                        ),
-                    ));
-                }
-                textures.normal = Some(TextureMap::normal_map(t, options(&n.texture())));
+                // glTF's normal scale multiplies the decoded x and y (the map's multiplier).
+                let opts = MapOptions {
+                    bump_multiplier: n.scale(),
+                    ..options(&n.texture())
+                };
+                textures.normal = Some(TextureMap::normal_map(t, opts));
             }
         }
         if let Some(info) = pbr.metallic_roughness_texture() {

@@ -581,11 +581,13 @@ impl TextureMap {
         bm * Vec2::new(gu, gv)
     }
 
-    /// The tangent-space normal at `uv`: `2 c - 1` per channel, normalised (+z if it is
+    /// The tangent-space normal at `uv`: `2 c - 1` per channel, x and y times the map's
+    /// multiplier (glTF's normal `scale`, MTL's `-bm`; 1 by default), normalised (+z if it is
     /// zero).
     pub fn normal(&self, uv: Vec2) -> Vec3 {
         let c = self.sample(uv);
-        (2.0 * c.truncate() - Vec3::ONE)
+        let s = self.options.bump_multiplier;
+        ((2.0 * c.truncate() - Vec3::ONE) * Vec3::new(s, s, 1.0))
             .try_normalize()
             .unwrap_or(Vec3::Z)
     }
@@ -796,6 +798,29 @@ mod tests {
             (b.height - 2.0 * (85.0 + 110.0) / 2.0 / 255.0).abs() < 1e-5,
             "{b:?}"
         );
+    }
+
+    /// glTF's normal scale: `normalize((2 c - 1) * (s, s, 1))`. A texel of (192, 128, 192)
+    /// decodes to about (0.506, 0.004, 0.506): 45 degrees off +z at scale 1, none at scale 0,
+    /// atan(2) at scale 2.
+    #[test]
+    fn normal_scale_multiplies_x_and_y() {
+        let t = Arc::new(Texture::from_rgba8(1, 1, vec![[192, 128, 192, 255]]).unwrap());
+        let at = |s: f32| {
+            let opts = MapOptions {
+                bump_multiplier: s,
+                ..MapOptions::default()
+            };
+            TextureMap::normal_map(t.clone(), opts).normal(Vec2::splat(0.5))
+        };
+        let d = |c: u8| 2.0 * f32::from(c) / 255.0 - 1.0;
+        let (x, y, z) = (d(192), d(128), d(192));
+        for s in [0.0f32, 0.5, 1.0, 2.0] {
+            let want = Vec3::new(s * x, s * y, z).normalize();
+            assert!((at(s) - want).abs().max_element() < 1e-6, "{s}: {}", at(s));
+        }
+        assert!((at(0.0) - Vec3::Z).abs().max_element() < 1e-6);
+        assert!((at(2.0).x.atan2(at(2.0).z) - 2.0f32.atan()).abs() < 0.01);
     }
 
     #[test]
