@@ -76,3 +76,45 @@ fn trilinear_lookups_give_the_far_checker_its_mean_and_bilinear_ones_alias() {
         );
     }
 }
+
+/// Filtered lookups at every depth depend on the hit point only: the textured Cornell box (its
+/// checker floor filtered at every path vertex, depth 3) gives the same bits in every order on
+/// both backends, and not the bits of full-resolution lookups (so MIP levels above 0 are read).
+#[test]
+fn filtered_lookups_give_the_same_bits_in_every_order() {
+    let scene = common::load(&common::root().join("scenes/cornell-textured.obj"));
+    let bits = |film: &clustray::render::Film| -> Vec<u32> {
+        film.beauty_mean()
+            .iter()
+            .flat_map(|c| c.to_array())
+            .map(f32::to_bits)
+            .collect()
+    };
+    for (name, be) in common::alpha_backends(&scene) {
+        let run = |order: Order, filter: TextureFilter| {
+            let settings = RenderSettings {
+                width: 32,
+                height: 32,
+                spp: 4,
+                max_depth: 3,
+                order,
+                texture_filter: filter,
+                ..RenderSettings::default()
+            };
+            let (film, _) =
+                render(&scene, be.as_ref(), &settings, &mut Control::default()).expect("render");
+            bits(&film)
+        };
+        let base = run(Order::Generation, TextureFilter::Trilinear);
+        for order in [Order::Clustered, Order::Random] {
+            assert!(
+                run(order, TextureFilter::Trilinear) == base,
+                "{name}: {order:?} differs from generation order"
+            );
+        }
+        assert!(
+            run(Order::Generation, TextureFilter::Bilinear) != base,
+            "{name}: trilinear gives bilinear's bits: no MIP level above 0 was read"
+        );
+    }
+}
