@@ -128,8 +128,9 @@ impl SurfaceHit {
             ns = -ns;
         }
         let uv = scene.mesh.uv(t, u, v).unwrap_or(Vec2::ZERO);
-        let textures = &scene.materials[material as usize].textures;
-        let uv_width = if footprint.is_on() && textures.filtered().next().is_some() {
+        let m = &scene.materials[material as usize];
+        let textures = &m.textures;
+        let uv_width = if footprint.is_on() && m.has_color_textures() {
             footprint.width_at(p, n_wind) * scene.mesh.uv_per_world(t)
         } else {
             0.0

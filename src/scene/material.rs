@@ -162,12 +162,12 @@ impl Material {
     }
 
     /// True if a texture varies this material's scattering over the surface: a colour map
-    /// (`map_Kd`, `map_Ks`, glTF's base colour) or glTF's metallic-roughness map.
+    /// (`map_Kd`, `map_Ks`, glTF's base colour) or glTF's metallic-roughness map: the maps
+    /// [`Material::at_uv`] reads, which are the ones filtered by a footprint
+    /// ([`MaterialTextures::filtered`]).
     #[inline]
     pub fn has_color_textures(&self) -> bool {
-        self.textures.diffuse.is_some()
-            || self.textures.specular.is_some()
-            || self.textures.metallic_roughness.is_some()
+        self.textures.filtered().next().is_some()
     }
 
     /// This material's scattering parameters at texture coordinates `uv`: `map_Kd` and

@@ -55,14 +55,19 @@ impl Scene {
     /// Loading does it; a render does it for a scene made otherwise (a no-op when built).
     pub fn prepare_mips(&self) {
         use rayon::prelude::*;
-        let mut maps: Vec<&TextureMap> = Vec::new();
-        for m in self.materials.iter().flat_map(|m| m.textures.filtered()) {
-            if !maps.iter().any(|o| {
-                std::sync::Arc::ptr_eq(&o.texture, &m.texture) && o.color_space == m.color_space
-            }) {
-                maps.push(m);
-            }
-        }
+        // Every render call runs this: one hash lookup per map, not a scan of those seen.
+        let mut seen = std::collections::HashSet::new();
+        let maps: Vec<&TextureMap> = self
+            .materials
+            .iter()
+            .flat_map(|m| m.textures.filtered())
+            .filter(|m| {
+                seen.insert((
+                    std::sync::Arc::as_ptr(&m.texture),
+                    m.color_space == texture::ColorSpace::Srgb,
+                ))
+            })
+            .collect();
         maps.par_iter().for_each(|m| m.prepare_mips());
     }
 

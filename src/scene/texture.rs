@@ -28,7 +28,6 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 mod mip;
-pub use mip::linear_to_srgb;
 
 /// Why an image file cannot be used as a texture. The message does not name the file (the
 /// loader's warning does).

@@ -16,16 +16,6 @@ use glam::Vec4;
 use rayon::prelude::*;
 use std::sync::OnceLock;
 
-/// The sRGB transfer curve: linear in [0, 1] to encoded.
-#[inline]
-pub fn linear_to_srgb(c: f32) -> f32 {
-    if c <= 0.003_130_8 {
-        c * 12.92
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
-
 /// Texels of one image level, with its size.
 #[derive(Clone, Copy)]
 pub(super) struct LevelRef<'a> {
@@ -261,10 +251,6 @@ mod tests {
         assert_eq!(srgb.w, 1.0);
         let linear = t.sample_lod(uv, ColorSpace::Linear, false, 1.0);
         assert!((linear.x - 0.5).abs() < 1e-4, "{linear}");
-        // The encoding round-trips: the curve and its inverse.
-        for c in [0.0, 0.001, 0.2, 0.5, 1.0] {
-            assert!((srgb_to_linear(linear_to_srgb(c)) - c).abs() < 1e-6);
-        }
     }
 
     /// Level 0 and below is exactly the bilinear lookup; level 0.5 halfway to level 1; a level
