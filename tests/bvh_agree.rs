@@ -22,6 +22,7 @@ fn one_triangle(mesh: &Mesh, prim: usize) -> Mesh {
         uvs: None,
         indices: vec![[0, 1, 2]],
         material_ids: vec![0],
+        instancing: Default::default(),
     }
 }
 
@@ -529,6 +530,7 @@ fn rays_through_shared_vertices_and_edges_never_slip_through() {
         normals: None,
         uvs: None,
         indices,
+        instancing: Default::default(),
     };
     // The rays continue the mesh's random sequence (as before the test ran per ISA).
     let g0 = g;

@@ -155,6 +155,7 @@ fn identical_triangles_and_all_invalid() {
         uvs: None,
         indices: vec![[0, 1, 2]; 5000],
         material_ids: vec![0; 5000],
+        instancing: Default::default(),
     };
     let bvh = check_all(&m);
     let mut rh = RayHit::new(Ray::new(
@@ -174,6 +175,7 @@ fn identical_triangles_and_all_invalid() {
         uvs: None,
         indices: vec![[0, 1, 2]; 10],
         material_ids: vec![0; 10],
+        instancing: Default::default(),
     };
     let bvh = check_all(&m);
     assert_eq!(bvh.stats().invalid_triangles, 10);

@@ -2,7 +2,7 @@
 
 use super::{Backend, StreamKind, TraversalStats};
 use crate::bvh::entry::EntryCut;
-use crate::bvh::{Bvh, Counters, WalkParams};
+use crate::bvh::{Bvh, Counters, InstanceLevel, WalkParams};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -43,6 +43,8 @@ pub const MAX_CLUSTER: usize = 4096;
 /// Pure-Rust BVH tracing backend.
 pub struct BvhBackend {
     bvh: Bvh,
+    /// The prototypes' trees and the tree over their placements, for a mesh with instancing.
+    instances: Option<InstanceLevel>,
     mode: BvhMode,
     params: WalkParams,
     counting: bool,
@@ -60,18 +62,33 @@ impl BvhBackend {
     /// `CLUSTRAY_ISA` at every build: use it (or [`BvhBackend::from_bvh`] over
     /// [`super::build_bvh`]) for a filtered tree.
     pub fn new(mesh: &Mesh, mode: BvhMode) -> Self {
-        Self::from_bvh(Bvh::build(mesh), mode)
+        Self::with_quality(mesh, mode, super::BuildQuality::High)
     }
 
     /// [`BvhBackend::new`] with a build quality.
     pub fn with_quality(mesh: &Mesh, mode: BvhMode, quality: super::BuildQuality) -> Self {
-        Self::from_bvh(Bvh::build_with(mesh, quality.bvh()), mode)
+        let bvh = Bvh::build_with(mesh, quality.bvh());
+        let instances = InstanceLevel::build(mesh, quality.bvh(), None, &bvh);
+        Self::from_bvh(bvh, mode).with_instances(instances)
+    }
+
+    /// Adds the second level of a mesh with instancing ([`InstanceLevel::build`]); the tree
+    /// of [`BvhBackend::from_bvh`] is then its world triangles' tree.
+    pub fn with_instances(mut self, instances: Option<InstanceLevel>) -> Self {
+        self.instances = instances;
+        self
+    }
+
+    /// The second level, for a mesh with instancing.
+    pub fn instances(&self) -> Option<&InstanceLevel> {
+        self.instances.as_ref()
     }
 
     /// A backend over an already built BVH.
     pub fn from_bvh(bvh: Bvh, mode: BvhMode) -> Self {
         BvhBackend {
             bvh,
+            instances: None,
             mode,
             params: WalkParams::default(),
             counting: false,
@@ -151,6 +168,11 @@ impl BvhBackend {
         } else {
             self.bvh.intersect_rays::<COUNT>(rays, c);
         }
+        if let Some(level) = &self.instances {
+            for ch in rays.chunks_mut(MAX_CLUSTER) {
+                level.intersect::<COUNT>(ch, cluster, &self.params, c);
+            }
+        }
     }
 
     fn shadow<const COUNT: bool>(&self, rays: &mut [Ray], cluster: bool, c: &mut Counters) {
@@ -160,6 +182,11 @@ impl BvhBackend {
             }
         } else {
             self.bvh.occluded_rays::<COUNT>(rays, c);
+        }
+        if let Some(level) = &self.instances {
+            for ch in rays.chunks_mut(MAX_CLUSTER) {
+                level.occluded::<COUNT>(ch, cluster, &self.params, c);
+            }
         }
     }
 }

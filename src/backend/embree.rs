@@ -7,7 +7,7 @@ use crate::embree::{
     HAS_STREAMS,
 };
 use crate::error::SettingError;
-use crate::ray::{HitFilter, Ray, RayHit};
+use crate::ray::{HitFilter, Ray, RayHit, INVALID_ID};
 use crate::scene::Mesh;
 use crate::Error;
 use std::sync::Arc;
@@ -214,6 +214,86 @@ pub struct EmbreeBackend {
     scene: Scene,
     mode: EmbreeMode,
     submit: Submissions,
+    /// How hits on instances are turned into the mesh's numbering, for a mesh with instancing.
+    instances: Option<Placements>,
+}
+
+/// A mesh's prototypes as Embree scenes, placed by instance geometries of the top scene; and
+/// what turns Embree's hits on them into clustray's (`inst_id` the mesh's instance index,
+/// `prim_id` the triangle's index in the mesh, `Ng` in scene space).
+struct Placements {
+    /// Per top-scene geometry id: the mesh's instance index (`INVALID_ID` for the world
+    /// triangles' geometry).
+    instance_of_geom: Vec<u32>,
+    /// Per instance: the first triangle of its prototype.
+    first_triangle: Vec<u32>,
+    instances: Vec<crate::scene::Instance>,
+}
+
+impl Placements {
+    /// Builds one Embree scene per prototype (its triangles with their own vertex range) and
+    /// attaches an instance geometry per placement to `top`.
+    fn attach(
+        device: &Device,
+        mesh: &Mesh,
+        quality: BuildQuality,
+        filter: Option<Arc<dyn HitFilter>>,
+        top: &mut SceneBuilder,
+    ) -> Result<Placements, Error> {
+        let inst = &mesh.instancing;
+        let mut children = Vec::with_capacity(inst.prototypes.len());
+        for r in &inst.prototypes {
+            let tris = &mesh.indices[r.start as usize..r.end as usize];
+            let lo = tris.iter().flatten().copied().min().unwrap_or(0);
+            let hi = tris.iter().flatten().copied().max().map_or(0, |h| h + 1);
+            let local: Vec<[u32; 3]> = tris.iter().map(|t| t.map(|i| i - lo)).collect();
+            let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
+            let id = b.attach_triangles(&mesh.positions[lo as usize..hi as usize], &local)?;
+            if let Some(f) = &filter {
+                b.set_hit_filter_offset(id, f.clone(), r.start)?;
+            }
+            children.push(Arc::new(b.commit()?));
+        }
+        let mut instance_of_geom = vec![INVALID_ID];
+        let mut first_triangle = Vec::with_capacity(inst.instances.len());
+        for (k, i) in inst.instances.iter().enumerate() {
+            let p = i.prototype() as usize;
+            let id = top.attach_instance(&children[p], &i.to_world().to_cols_array())? as usize;
+            if instance_of_geom.len() <= id {
+                instance_of_geom.resize(id + 1, INVALID_ID);
+            }
+            instance_of_geom[id] = k as u32;
+            first_triangle.push(inst.prototypes[p].start);
+        }
+        Ok(Placements {
+            instance_of_geom,
+            first_triangle,
+            instances: inst.instances.clone(),
+        })
+    }
+
+    /// Turns the hits on instances into the mesh's numbering and scene-space normals.
+    fn renumber(&self, rays: &mut [RayHit]) {
+        for rh in rays {
+            let h = &mut rh.hit;
+            if h.geom_id == INVALID_ID || h.inst_id == INVALID_ID {
+                continue;
+            }
+            let Some(&k) = self.instance_of_geom.get(h.inst_id as usize) else {
+                continue;
+            };
+            if k == INVALID_ID {
+                continue;
+            }
+            let ng = self.instances[k as usize].normal(h.ng());
+            h.ng_x = ng.x;
+            h.ng_y = ng.y;
+            h.ng_z = ng.z;
+            h.prim_id += self.first_triangle[k as usize];
+            h.geom_id = 0;
+            h.inst_id = k;
+        }
+    }
 }
 
 impl EmbreeBackend {
@@ -247,14 +327,21 @@ impl EmbreeBackend {
     ) -> Result<Self, Error> {
         let submit = Submissions::new(mode)?;
         let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
-        let id = b.attach_triangles(&mesh.positions, &mesh.indices)?;
-        if let Some(f) = filter {
-            b.set_hit_filter(id, f)?;
+        let world = mesh.world_triangles();
+        let id = b.attach_triangles(&mesh.positions, &mesh.indices[..world])?;
+        if let Some(f) = &filter {
+            b.set_hit_filter(id, f.clone())?;
         }
+        let instances = if mesh.instancing.is_empty() {
+            None
+        } else {
+            Some(Placements::attach(device, mesh, quality, filter, &mut b)?)
+        };
         Ok(EmbreeBackend {
             scene: b.commit()?,
             mode,
             submit,
+            instances,
         })
     }
 
@@ -276,6 +363,9 @@ impl Backend for EmbreeBackend {
 
     fn intersect(&self, rays: &mut [RayHit], kind: StreamKind) {
         self.scene.intersect(rays, self.submit.get(kind));
+        if let Some(p) = &self.instances {
+            p.renumber(rays);
+        }
     }
 
     fn occluded(&self, rays: &mut [Ray], kind: StreamKind) {

@@ -121,10 +121,11 @@ impl Factory {
                 bvh_isa: None,
             },
             Kind::Bvh(mode) => {
-                let bvh = build_bvh(mesh, quality, filter)?;
+                let bvh = build_bvh(mesh, quality, filter.clone())?;
                 let isa = bvh.isa();
+                let instances = crate::bvh::InstanceLevel::build(mesh, quality.bvh(), filter, &bvh);
                 Built {
-                    backend: Box::new(BvhBackend::from_bvh(bvh, *mode)),
+                    backend: Box::new(BvhBackend::from_bvh(bvh, *mode).with_instances(instances)),
                     bvh_isa: Some(isa),
                 }
             }

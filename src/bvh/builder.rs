@@ -97,19 +97,21 @@ fn valid_vertex(p: [f32; 3]) -> bool {
     p.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORD)
 }
 
-/// Builds the tree over `mesh`'s valid triangles.
-pub(crate) fn build(mesh: &Mesh, params: BuildParams) -> Built {
+/// Builds the tree over the valid triangles of `mesh` in `range` (leaves name them by their
+/// index in the whole mesh).
+pub(crate) fn build(mesh: &Mesh, range: std::ops::Range<usize>, params: BuildParams) -> Built {
     let params = BuildParams {
         bins: params.bins.clamp(2, BINS),
         sah_depth: params.sah_depth.min(SAH_DEPTH),
     };
     use rayon::prelude::*;
     let vertex = |i: u32| mesh.positions.get(i as usize).copied();
-    let refs_opt: Vec<Option<PrimRef>> = mesh
-        .indices
+    let first = range.start;
+    let refs_opt: Vec<Option<PrimRef>> = mesh.indices[range]
         .par_iter()
         .enumerate()
         .map(|(t, tri)| {
+            let t = first + t;
             let (a, b, c) = (vertex(tri[0])?, vertex(tri[1])?, vertex(tri[2])?);
             if !(valid_vertex(a) && valid_vertex(b) && valid_vertex(c)) {
                 return None;

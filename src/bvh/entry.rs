@@ -395,6 +395,7 @@ mod tests {
             normals: None,
             uvs: None,
             indices,
+            instancing: Default::default(),
         }
     }
 

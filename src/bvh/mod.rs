@@ -37,11 +37,13 @@ mod cluster;
 mod collapse;
 pub mod entry;
 mod frustum;
+mod instances;
 mod simd;
 mod single;
 mod tri;
 
 pub use builder::BuildParams;
+pub use instances::InstanceLevel;
 use simd::{dispatch, Kernel, Selected, Simd};
 pub use simd::{Isa, IsaError, ISA_ENV};
 pub use tri::Tri;
@@ -237,12 +239,19 @@ impl Bvh {
         Bvh::build_with(mesh, BuildParams::HIGH)
     }
 
-    /// Builds the BVH over `mesh` with the given build parameters.
+    /// Builds the BVH over `mesh`'s world triangles (all of them without instancing; a
+    /// prototype's get their own tree, [`Bvh::build_range`]) with the given build parameters.
     pub fn build_with(mesh: &Mesh, params: BuildParams) -> Bvh {
+        Bvh::build_range(mesh, 0..mesh.world_triangles(), params)
+    }
+
+    /// Builds the BVH over the triangles `range` of `mesh`, as they are stored (a prototype's
+    /// in object space); hits name them by their index in the whole mesh.
+    pub fn build_range(mesh: &Mesh, range: std::ops::Range<usize>, params: BuildParams) -> Bvh {
         let t0 = Instant::now();
-        let b = builder::build(mesh, params);
+        let n = range.len();
+        let b = builder::build(mesh, range, params);
         let build_time = t0.elapsed();
-        let n = mesh.triangle_count();
         let node_bytes = b.nodes.len() * std::mem::size_of::<Node>();
         // Both arrays are read at random by every ray: huge pages (see `memory::huge_vec`).
         let mut packs: Vec<Tri4> = crate::memory::huge_vec(b.tris.len().div_ceil(4));

@@ -429,6 +429,7 @@ pub(crate) fn scene_from_arrays(positions: &[f32], indices: &[u32]) -> Result<Sc
         uvs: None,
         indices: crate::memory::huge_vec(ntris),
         material_ids: crate::memory::huge_vec(ntris),
+        instancing: Default::default(),
     };
     mesh.positions
         .extend(positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]));

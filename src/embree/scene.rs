@@ -79,11 +79,13 @@ pub struct SceneBuilder {
     device: Device,
     raw: RawScene,
     filters: Vec<FilterBox>,
+    children: Vec<Arc<Scene>>,
 }
 
-/// A hit filter behind a thin pointer (Embree's geometry user data); boxed so its address
+/// A hit filter behind a thin pointer (Embree's geometry user data), with the number added to
+/// the geometry's primitive ids to make the filter's triangle index; boxed so its address
 /// stays put while the scene that points to it lives.
-struct FilterSlot(Arc<dyn HitFilter>);
+struct FilterSlot(Arc<dyn HitFilter>, u32);
 type FilterBox = Box<FilterSlot>;
 
 /// Embree's intersection and occlusion filter: rejects the lanes whose hit the geometry's
@@ -100,7 +102,8 @@ unsafe extern "C" fn filter_hits(args: *const rtc::RTCFilterFunctionNArguments) 
     }
     // SAFETY: the user pointer is the `FilterBox` set in `set_hit_filter`, kept alive by the
     // scene (`Scene::_filters`) as long as Embree can call this.
-    let filter = unsafe { &(*(args.geometryUserPtr as *const FilterSlot)).0 };
+    let slot = unsafe { &*(args.geometryUserPtr as *const FilterSlot) };
+    let (filter, offset) = (&slot.0, slot.1);
     // SAFETY: `valid` points to `N` ints (Embree's contract for filter functions).
     let valid = unsafe { std::slice::from_raw_parts_mut(args.valid, n) };
     // SAFETY: `hit` is an RTCHitN of width N: SoA arrays of N 4-byte values each, in the order
@@ -113,7 +116,7 @@ unsafe extern "C" fn filter_hits(args: *const rtc::RTCFilterFunctionNArguments) 
             }
             let u = f32::from_bits(lanes[3 * n + i]);
             let v = f32::from_bits(lanes[4 * n + i]);
-            if filter.rejects(lanes[5 * n + i], u, v) {
+            if filter.rejects(lanes[5 * n + i].wrapping_add(offset), u, v) {
                 *ok = 0;
             }
         }
@@ -147,6 +150,7 @@ impl SceneBuilder {
             device: device.clone(),
             raw,
             filters: Vec::new(),
+            children: Vec::new(),
         })
     }
 
@@ -228,6 +232,17 @@ impl SceneBuilder {
         geom_id: u32,
         filter: Arc<dyn HitFilter>,
     ) -> Result<(), EmbreeError> {
+        self.set_hit_filter_offset(geom_id, filter, 0)
+    }
+
+    /// [`SceneBuilder::set_hit_filter`] for a geometry whose primitive `i` is the filter's
+    /// triangle `i + offset` (a prototype's range of a larger mesh).
+    pub fn set_hit_filter_offset(
+        &mut self,
+        geom_id: u32,
+        filter: Arc<dyn HitFilter>,
+        offset: u32,
+    ) -> Result<(), EmbreeError> {
         // SAFETY: valid scene; an unknown id gives null and an error through the callback.
         let geom = unsafe { rtc::rtcGetGeometry(self.raw.0, geom_id) };
         self.device.check("rtcGetGeometry")?;
@@ -237,7 +252,7 @@ impl SceneBuilder {
                 message: format!("no geometry {geom_id} to filter"),
             });
         }
-        let boxed: FilterBox = Box::new(FilterSlot(filter));
+        let boxed: FilterBox = Box::new(FilterSlot(filter, offset));
         let ptr = &*boxed as *const FilterSlot as *mut std::ffi::c_void;
         self.filters.push(boxed);
         // SAFETY: `geom` is a valid geometry of this scene; `ptr` stays valid while the scene
@@ -251,6 +266,48 @@ impl SceneBuilder {
             rtc::rtcCommitGeometry(geom);
         }
         self.device.check("rtcSetGeometry*FilterFunction")
+    }
+
+    /// Attaches an instance of the committed scene `child`, placed by the affine map
+    /// `to_world` (12 floats, column major: the three axes, then the translation). Returns the
+    /// instance's geometry id; hits on it report that id in `inst_id`, the child's geometry and
+    /// primitive ids in `geom_id`/`prim_id`.
+    pub fn attach_instance(
+        &mut self,
+        child: &Arc<Scene>,
+        to_world: &[f32; 12],
+    ) -> Result<u32, EmbreeError> {
+        let dev = self.device.inner.raw;
+        // SAFETY: valid device; the geometry is released below after attaching.
+        let geom =
+            unsafe { rtc::rtcNewGeometry(dev, rtc::RTCGeometryType_RTC_GEOMETRY_TYPE_INSTANCE) };
+        self.device.check("rtcNewGeometry(instance)")?;
+        if geom.is_null() {
+            return Err(EmbreeError {
+                code: "RTC_ERROR_UNKNOWN",
+                message: "rtcNewGeometry(instance) returned null".into(),
+            });
+        }
+        // SAFETY: `geom` is a valid instance geometry; `child` is a committed scene kept alive
+        // by `self.children` (then `Scene::_children`) as long as this scene; `to_world` points
+        // to the 12 floats the column-major 3x4 format reads.
+        let id = unsafe {
+            rtc::rtcSetGeometryInstancedScene(geom, child.raw());
+            rtc::rtcSetGeometryTransform(
+                geom,
+                0,
+                rtc::RTCFormat_RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR,
+                to_world.as_ptr() as *const std::ffi::c_void,
+            );
+            rtc::rtcCommitGeometry(geom);
+            rtc::rtcAttachGeometry(self.raw.0, geom)
+        };
+        // SAFETY: drop our reference; the scene holds its own if attaching succeeded.
+        unsafe { rtc::rtcReleaseGeometry(geom) };
+        self.device
+            .check("rtcSetGeometryInstancedScene/rtcAttachGeometry")?;
+        self.children.push(child.clone());
+        Ok(id)
     }
 
     /// Sets the build quality of the scene's acceleration structure after creation.
@@ -268,6 +325,7 @@ impl SceneBuilder {
         Ok(Scene {
             raw: self.raw,
             _filters: self.filters,
+            _children: self.children,
             device: self.device,
         })
     }
@@ -279,6 +337,8 @@ pub struct Scene {
     raw: RawScene,
     /// Hit filters the scene's geometry points to (only kept alive here).
     _filters: Vec<FilterBox>,
+    /// Scenes this one's instances place (only kept alive here).
+    _children: Vec<Arc<Scene>>,
     device: Device,
 }
 

@@ -14,9 +14,10 @@
 use crate::scene::{MaterialTextures, Mesh};
 use glam::{Vec2, Vec3};
 
-/// `dp/du` and `dp/dv` of triangle `t`, or `None` for a degenerate parametrisation.
-fn tangents(mesh: &Mesh, t: usize) -> Option<(Vec3, Vec3)> {
-    let [a, b, c] = mesh.triangle(t);
+/// `dp/du` and `dp/dv` of triangle `t` with its corners at `corners` (in scene space), or
+/// `None` for a degenerate parametrisation.
+fn tangents(mesh: &Mesh, t: usize, corners: [Vec3; 3]) -> Option<(Vec3, Vec3)> {
+    let [a, b, c] = corners;
     let uv = |u, v| mesh.uv(t, u, v);
     let (t0, t1, t2) = (uv(0.0, 0.0)?, uv(1.0, 0.0)?, uv(0.0, 1.0)?);
     let (d1, d2): (Vec2, Vec2) = (t1 - t0, t2 - t0);
@@ -30,7 +31,8 @@ fn tangents(mesh: &Mesh, t: usize) -> Option<(Vec3, Vec3)> {
     (dpdu.is_finite() && dpdv.is_finite()).then_some((dpdu, dpdv))
 }
 
-/// The shading normal `ns` of triangle `t` at texture coordinates `uv`, perturbed by the
+/// The shading normal `ns` of triangle `t` (its corners in scene space at `corners`) at
+/// texture coordinates `uv`, perturbed by the
 /// material's normal or bump map (unchanged if it has neither), both read at full
 /// resolution; `ng` is the geometric normal on `ns`'s side.
 ///
@@ -43,6 +45,7 @@ fn tangents(mesh: &Mesh, t: usize) -> Option<(Vec3, Vec3)> {
 pub fn perturb(
     mesh: &Mesh,
     t: usize,
+    corners: [Vec3; 3],
     textures: &MaterialTextures,
     uv: Vec2,
     ns: Vec3,
@@ -51,7 +54,7 @@ pub fn perturb(
     if textures.normal.is_none() && textures.bump.is_none() {
         return ns;
     }
-    let Some((dpdu, dpdv)) = tangents(mesh, t) else {
+    let Some((dpdu, dpdv)) = tangents(mesh, t, corners) else {
         return ns;
     };
     let n = if let Some(map) = &textures.normal {

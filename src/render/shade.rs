@@ -23,6 +23,7 @@ use glam::{Vec2, Vec3};
 #[derive(Clone, Copy, Debug)]
 pub struct Fetched {
     material: u32,
+    /// In scene space (placed by the hit's instance, if any).
     vertices: [Vec3; 3],
 }
 
@@ -101,7 +102,7 @@ impl SurfaceHit {
         }
         Some(Fetched {
             material,
-            vertices: scene.mesh.triangle(t),
+            vertices: scene.mesh.placed_triangle(t, rh.hit.inst_id),
         })
     }
 
@@ -121,9 +122,20 @@ impl SurfaceHit {
         let (u, v) = (rh.hit.u, rh.hit.v);
         let p = a * (1.0 - u - v) + b * u + c * v;
         let n_wind = (b - a).cross(c - a).try_normalize().unwrap_or(Vec3::Z);
+        let instance = scene.mesh.instancing.get(rh.hit.inst_id);
+        // A mirroring placement keeps the prototype's front side: its corners' winding turns.
+        let n_wind = match instance {
+            Some(i) if i.mirrors() => -n_wind,
+            _ => n_wind,
+        };
         let outside = n_wind.dot(wo) > 0.0;
         let ng = if outside { n_wind } else { -n_wind };
-        let mut ns = scene.mesh.shading_normal(t, u, v).unwrap_or(n_wind);
+        let ns = scene.mesh.shading_normal(t, u, v);
+        let ns = match instance {
+            Some(i) => ns.and_then(|n| i.normal(n).try_normalize()),
+            None => ns,
+        };
+        let mut ns = ns.unwrap_or(n_wind);
         if ns.dot(ng) < 0.0 {
             ns = -ns;
         }
@@ -131,11 +143,11 @@ impl SurfaceHit {
         let m = &scene.materials[material as usize];
         let textures = &m.textures;
         let uv_width = if footprint.is_on() && m.has_color_textures() {
-            footprint.width_at(p, n_wind) * scene.mesh.uv_per_world(t)
+            footprint.width_at(p, n_wind) * scene.mesh.uv_per_world_at(t, f.vertices)
         } else {
             0.0
         };
-        let ns = super::bump::perturb(&scene.mesh, t, textures, uv, ns, ng);
+        let ns = super::bump::perturb(&scene.mesh, t, f.vertices, textures, uv, ns, ng);
         Some(SurfaceHit {
             uv,
             uv_width,

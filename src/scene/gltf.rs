@@ -3,9 +3,11 @@
 //!
 //! What is read:
 //! - the default scene (else scene 0; a file without scenes: every root node), its node
-//!   hierarchy with the transforms multiplied down; each mesh a node uses is copied into the
-//!   scene's one mesh in world space (instancing is not in yet: a mesh used by N nodes costs N
-//!   copies);
+//!   hierarchy with the transforms multiplied down; a mesh one node uses is copied into the
+//!   scene's mesh in world space, a mesh several nodes use is stored once in its own space and
+//!   instanced by each of them ([`super::instance`]; memory and build time grow with the
+//!   unique triangles), except where its material emits (copied per node: each emitting
+//!   triangle is a light);
 //! - triangle primitives (`TRIANGLES`, `TRIANGLE_STRIP`, `TRIANGLE_FAN`), indexed or not, with
 //!   indices of any width, `POSITION`, `NORMAL` and the texture coordinate set the material's
 //!   textures use (`TEXCOORD_0`, or `TEXCOORD_1` where a texture asks for it). Points and lines
@@ -47,9 +49,9 @@ use super::load::{finish_scene, triangle_limit};
 use super::texture::{MapOptions, MaterialTextures, Texture, TextureMap};
 use super::texture_name::find_texture;
 use super::{CameraDesc, LoadOptions, Material, MaterialKind, Mesh, Scene, SceneError};
-use super::{PunctualKind, PunctualLight};
+use super::{Instance, Instancing, PunctualKind, PunctualLight};
 use super::{Warning, WarningKind};
-use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
+use glam::{Affine3A, Mat3, Mat4, Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -196,10 +198,16 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
         if let Some(light) = node.light() {
             punctual.push(punctual_light(path, &document, &light, world)?);
         }
-        let Some(m) = node.mesh() else { continue };
-        if node.skin().is_some() {
+        if node.mesh().is_some() && node.skin().is_some() {
             skinned += 1;
         }
+    }
+    let jobs = mesh_jobs(&placed, &materials);
+    let mut instancing = Instancing::default();
+    let mut singular = 0usize;
+    for job in &jobs {
+        let (m, world) = (&job.mesh, &job.world);
+        let first = mesh.indices.len() as u32;
         let normal_matrix = Mat3::from_mat4(*world).inverse().transpose();
         let flip = world.determinant() < 0.0;
         let mesh_name = label("mesh", m.name(), m.index());
@@ -267,7 +275,7 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
                     path: path.to_path_buf(),
                     line: None,
                     message: format!(
-                        "more than {limit} triangles (at {}; instances are copied until instancing lands)",
+                        "more than {limit} triangles (at {}; a mesh several nodes place counts once)",
                         where_()
                     ),
                 });
@@ -296,7 +304,7 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
             // texture coordinate use) share their vertices.
             let attr = |name: gltf::Semantic| prim.get(&name).map(|a| a.index());
             let key = (
-                node.index(),
+                job.key,
                 attr(gltf::Semantic::Positions),
                 attr(gltf::Semantic::Normals),
                 uvs.as_ref()
@@ -358,7 +366,26 @@ pub fn load_gltf(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
                 &mut degenerate,
             );
         }
+        let end = mesh.indices.len() as u32;
+        if !job.placements.is_empty() && end > first {
+            let prototype = instancing.prototypes.len() as u32;
+            instancing.prototypes.push(first..end);
+            for w in &job.placements {
+                match Instance::new(prototype, Affine3A::from_mat4(*w)) {
+                    Some(i) => instancing.instances.push(i),
+                    None => singular += 1,
+                }
+            }
+        }
     }
+    if singular > 0 {
+        warn(
+            &mut warnings,
+            WarningKind::DegenerateTriangle,
+            format!("{singular} instance(s) with a singular transform dropped"),
+        );
+    }
+    mesh.instancing = instancing;
     mesh.normals = any_normals.then_some(all_normals);
     mesh.uvs = any_uvs.then_some(all_uvs);
     if degenerate > 0 {
@@ -464,6 +491,70 @@ fn punctual_light(
         kind,
         intensity: radiometric,
     })
+}
+
+/// One glTF mesh to add: placed in scene space by `world` (a node of its own), or, with
+/// `placements`, stored once in object space (`world` the identity) as a prototype that each
+/// placement instances.
+struct MeshJob<'a> {
+    /// Vertex-sharing key: the node's index, or `usize::MAX - mesh index` for a prototype.
+    key: usize,
+    mesh: gltf::Mesh<'a>,
+    world: Mat4,
+    placements: Vec<Mat4>,
+}
+
+/// The meshes of the placed nodes, in node order, then (in mesh order) each mesh that two or
+/// more nodes place, once, as a prototype with those nodes' transforms. A mesh whose material
+/// emits is copied per node instead: each emitting triangle is a light of its own
+/// ([`super::instance`]).
+fn mesh_jobs<'a>(placed: &[(gltf::Node<'a>, Mat4)], materials: &[Material]) -> Vec<MeshJob<'a>> {
+    let mut uses: HashMap<usize, Vec<Mat4>> = HashMap::new();
+    for (node, world) in placed {
+        if let Some(m) = node.mesh() {
+            uses.entry(m.index()).or_default().push(*world);
+        }
+    }
+    let emits = |m: &gltf::Mesh| {
+        m.primitives().any(|p| {
+            p.material()
+                .index()
+                .and_then(|i| materials.get(i))
+                .is_some_and(|mat| mat.emission.max_element() > 0.0)
+        })
+    };
+    let instanced = |m: &gltf::Mesh| uses.get(&m.index()).is_some_and(|u| u.len() > 1) && !emits(m);
+    let mut jobs: Vec<MeshJob> = placed
+        .iter()
+        .filter_map(|(node, world)| {
+            let m = node.mesh()?;
+            (!instanced(&m)).then(|| MeshJob {
+                key: node.index(),
+                mesh: m,
+                world: *world,
+                placements: Vec::new(),
+            })
+        })
+        .collect();
+    let mut shared: Vec<gltf::Mesh> = Vec::new();
+    for (node, _) in placed {
+        if let Some(m) = node.mesh() {
+            if instanced(&m) && !shared.iter().any(|s| s.index() == m.index()) {
+                shared.push(m);
+            }
+        }
+    }
+    shared.sort_by_key(|m| m.index());
+    for m in shared {
+        let placements = uses.get(&m.index()).cloned().unwrap_or_default();
+        jobs.push(MeshJob {
+            key: usize::MAX - m.index(),
+            mesh: m,
+            world: Mat4::IDENTITY,
+            placements,
+        });
+    }
+    jobs
 }
 
 /// Appends `triangles` (indices relative to vertex `base`) of material `material_id`, reversed

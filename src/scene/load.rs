@@ -448,7 +448,7 @@ fn has_emitter(scene: &Scene) -> bool {
         .map(|m| m.emission.max_element() > 0.0)
         .collect();
     let m = &scene.mesh;
-    (0..m.triangle_count())
+    (0..m.world_triangles())
         .into_par_iter()
         .any(|t| emits[m.material_ids[t] as usize] && m.triangle_area(t) > 0.0)
 }

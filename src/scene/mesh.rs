@@ -1,6 +1,7 @@
 //! Indexed triangle mesh with per-triangle material ids and optional per-vertex normals and
 //! texture coordinates.
 
+use super::instance::Instancing;
 use glam::{Vec2, Vec3};
 
 /// Axis-aligned bounding box.
@@ -78,6 +79,9 @@ pub struct Mesh {
     pub indices: Vec<[u32; 3]>,
     /// Material index per triangle.
     pub material_ids: Vec<u32>,
+    /// Prototypes and their placements ([`super::instance`]); empty when every triangle is in
+    /// scene space.
+    pub instancing: Instancing,
 }
 
 impl Mesh {
@@ -104,10 +108,47 @@ impl Mesh {
         0.5 * (b - a).cross(c - a).length()
     }
 
-    /// Bounds of all vertices referenced by triangles.
+    /// Number of world triangles (in scene space; all of them without instancing).
+    #[inline]
+    pub fn world_triangles(&self) -> usize {
+        self.instancing.world_triangles(self.indices.len())
+    }
+
+    /// Triangles a render sees: the world ones plus each instance's prototype.
+    pub fn placed_triangle_count(&self) -> u64 {
+        self.instancing.placed_triangles(self.indices.len())
+    }
+
+    /// Corners of triangle `t` in scene space: as stored for a world triangle
+    /// (`inst_id` = `INVALID_ID`), else placed by instance `inst_id`.
+    #[inline]
+    pub fn placed_triangle(&self, t: usize, inst_id: u32) -> [Vec3; 3] {
+        let tri = self.triangle(t);
+        match self.instancing.get(inst_id) {
+            Some(i) => i.place(tri),
+            None => tri,
+        }
+    }
+
+    /// Scene-space bounds of everything traced: the world triangles and every instance.
     pub fn bounds(&self) -> Aabb {
+        let world = self.range_bounds(0..self.world_triangles());
+        let prototypes: Vec<Aabb> = self
+            .instancing
+            .prototypes
+            .iter()
+            .map(|r| self.range_bounds(r.start as usize..r.end as usize))
+            .collect();
+        self.instancing.instances.iter().fold(world, |b, i| {
+            b.union(&i.bounds(&prototypes[i.prototype() as usize]))
+        })
+    }
+
+    /// Bounds of the vertices of triangles `range`, as stored (object space for a
+    /// prototype's).
+    pub fn range_bounds(&self, range: std::ops::Range<usize>) -> Aabb {
         use rayon::prelude::*;
-        self.indices
+        self.indices[range]
             .par_chunks(1 << 16)
             .map(|tris| {
                 let mut b = Aabb::EMPTY;
@@ -150,13 +191,19 @@ impl Mesh {
     /// footprint `w` scene units wide covers `w` times this of the texture (the ray cones'
     /// triangle LOD constant, Akenine-Moeller et al. 2019).
     pub fn uv_per_world(&self, t: usize) -> f32 {
+        self.uv_per_world_at(t, self.triangle(t))
+    }
+
+    /// [`Mesh::uv_per_world`] of triangle `t` with its corners at `corners` (an instance's
+    /// triangle placed in scene space).
+    pub fn uv_per_world_at(&self, t: usize, corners: [Vec3; 3]) -> f32 {
         let Some(uvs) = self.uvs.as_ref() else {
             return 0.0;
         };
         let [a, b, c] = self.indices[t].map(|i| i as usize);
         let [ta, tb, tc] = [uvs[a], uvs[b], uvs[c]].map(Vec2::from);
         let uv_area = (tb - ta).perp_dot(tc - ta).abs();
-        let [pa, pb, pc] = self.triangle(t);
+        let [pa, pb, pc] = corners;
         let area = (pb - pa).cross(pc - pa).length();
         let r = (uv_area / area).sqrt();
         if r.is_finite() {

@@ -1,11 +1,12 @@
 //! The scene as every backend and the renderer see it: one indexed triangle mesh with a material
-//! per triangle, the emissive triangles, a camera and the sky (background and sun), loaded from
+//! per triangle (some of it instanced prototypes), the emissive triangles, a camera and the sky (background and sun), loaded from
 //! Wavefront OBJ/MTL or glTF 2.0 ([`load_scene`]).
 
 pub mod alpha;
 mod camera;
 pub mod generate;
 pub mod gltf;
+pub mod instance;
 mod load;
 mod material;
 mod mesh;
@@ -19,6 +20,7 @@ mod warning;
 
 pub use alpha::AlphaMask;
 pub use camera::CameraDesc;
+pub use instance::{Instance, Instancing};
 pub use load::{load_obj, load_scene, LoadOptions, SceneError};
 pub use material::{Material, MaterialKind};
 pub use mesh::{Aabb, Mesh};
@@ -71,9 +73,10 @@ impl Scene {
         maps.par_iter().for_each(|m| m.prepare_mips());
     }
 
-    /// Indices of triangles whose material emits light and whose area is non-zero.
+    /// Indices of world triangles whose material emits light and whose area is non-zero
+    /// (prototypes' triangles are never lights: see [`instance`]).
     pub fn emissive_triangles(&self) -> Vec<u32> {
-        (0..self.mesh.triangle_count() as u32)
+        (0..self.mesh.world_triangles() as u32)
             .filter(|&t| {
                 let m = &self.materials[self.mesh.material_ids[t as usize] as usize];
                 m.emission.max_element() > 0.0 && self.mesh.triangle_area(t as usize) > 0.0

@@ -6,7 +6,8 @@
 
 use clustray::render::{DepthStats, RenderStats};
 use clustray::scene::{
-    CameraDesc, Material, MaterialKind, Mesh, PunctualKind, PunctualLight, Scene,
+    CameraDesc, Instance, Instancing, Material, MaterialKind, Mesh, PunctualKind, PunctualLight,
+    Scene,
 };
 use clustray::sky::{Background, BackgroundSpec, EnvMapSpec, Sky, SkySpec, SunSpec};
 use glam::Vec3;
@@ -189,6 +190,7 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
         uvs,
         indices,
         material_ids,
+        instancing,
     } = mesh;
     w.triples_f32(positions);
     match normals {
@@ -211,6 +213,7 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
     }
     w.triples_u32(indices);
     w.u32s(material_ids);
+    put_instancing(w, instancing);
     w.u64(materials.len() as u64);
     for m in materials {
         let Material {
@@ -263,6 +266,47 @@ pub fn put_scene(w: &mut Writer, scene: &Scene) -> Result<(), String> {
     Ok(())
 }
 
+/// Instancing: the prototype ranges, then each instance's prototype and the 12 floats of its
+/// transform to scene space (the rest is derived on arrival).
+fn put_instancing(w: &mut Writer, inst: &Instancing) {
+    w.u64(inst.prototypes.len() as u64);
+    for r in &inst.prototypes {
+        w.u32(r.start);
+        w.u32(r.end);
+    }
+    w.u64(inst.instances.len() as u64);
+    for i in &inst.instances {
+        w.u32(i.prototype());
+        for v in i.to_world().to_cols_array() {
+            w.f32(v);
+        }
+    }
+}
+
+fn get_instancing(r: &mut Reader) -> Result<Instancing, String> {
+    let n = r.count(8)?;
+    let prototypes = (0..n)
+        .map(|_| Ok(r.u32()?..r.u32()?))
+        .collect::<Result<Vec<_>, String>>()?;
+    let n = r.count(52)?;
+    let mut instances = Vec::with_capacity(n);
+    for _ in 0..n {
+        let prototype = r.u32()?;
+        let mut m = [0.0f32; 12];
+        for v in &mut m {
+            *v = r.f32()?;
+        }
+        instances.push(
+            Instance::new(prototype, glam::Affine3A::from_cols_array(&m))
+                .ok_or("a singular instance transform from rank 0")?,
+        );
+    }
+    Ok(Instancing {
+        prototypes,
+        instances,
+    })
+}
+
 /// Reads a scene written by [`put_scene`].
 pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
     let positions = r.triples_f32()?;
@@ -283,6 +327,7 @@ pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
     };
     let indices = r.triples_u32()?;
     let material_ids = r.u32s()?;
+    let instancing = get_instancing(r)?;
     let n = r.count(1)?;
     let mut materials = Vec::with_capacity(n);
     for _ in 0..n {
@@ -336,6 +381,9 @@ pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
     {
         return Err("the scene from rank 0 is inconsistent".into());
     }
+    instancing
+        .check(indices.len())
+        .map_err(|e| format!("the scene from rank 0 is inconsistent: {e}"))?;
     Ok(Scene {
         mesh: Mesh {
             positions,
@@ -343,6 +391,7 @@ pub fn get_scene(r: &mut Reader) -> Result<Scene, String> {
             uvs,
             indices,
             material_ids,
+            instancing,
         },
         materials,
         camera,

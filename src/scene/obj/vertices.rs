@@ -144,6 +144,8 @@ pub(crate) fn index_mesh(
         normals: has_n.then_some(out_n),
         indices,
         material_ids,
+        // OBJ has no instancing.
+        instancing: Default::default(),
     }
 }
 
