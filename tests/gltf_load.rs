@@ -155,7 +155,11 @@ fn node_transforms_compose_parent_first_as_in_the_closed_form() {
         json!({}),
     );
     let s = load(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(s.mesh.triangle_count(), 2, "an emitting mesh is copied per node");
+    assert_eq!(
+        s.mesh.triangle_count(),
+        2,
+        "an emitting mesh is copied per node"
+    );
     let [a, b, c] = s.mesh.triangle(0);
     let close = |p: Vec3, q: Vec3| (p - q).length() < 1e-5;
     assert!(close(a, Vec3::new(10.0, 0.0, 0.0)), "{a}");

@@ -349,6 +349,8 @@ fn stats_json(
     let v = serde_json::json!({
         "scene": a.scene.display().to_string(),
         "triangles": scene.mesh.triangle_count(),
+        "placed_triangles": scene.mesh.placed_triangle_count(),
+        "instances": scene.mesh.instancing.instances.len(),
         "width": s.width,
         "height": s.height,
         "spp": s.spp,
@@ -447,6 +449,16 @@ fn print_summary(
         quality.as_str(),
     );
     outln!("sky: {}", describe_sky(&scene.sky));
+    let inst = &scene.mesh.instancing;
+    if !inst.is_empty() {
+        outln!(
+            "instancing: {} instance(s) of {} prototype(s), {} placed triangles ({} stored)",
+            inst.instances.len(),
+            inst.prototypes.len(),
+            scene.mesh.placed_triangle_count(),
+            scene.mesh.triangle_count()
+        );
+    }
     if let Some(note) = embree_note(a) {
         outln!("{note}");
     }

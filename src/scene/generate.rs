@@ -9,11 +9,16 @@
 //! [`write_scene`] writes `NAME.obj`, `NAME.mtl` and a `NAME.toml` camera sidecar, each through
 //! a temporary file renamed into place; copies are formatted in parallel and written through
 //! one buffered writer (5M triangles take a few seconds).
+//!
+//! [`generate_instanced`] makes the instancing benchmark instead: the same room and one
+//! object of exactly N triangles (the icosphere subdivided far enough, or the given mesh, cut
+//! short), placed M times as the copies would be; [`write_gltf`] writes it as glTF 2.0 (one
+//! mesh, M nodes using it), which loads as one prototype and M instances.
 
 use crate::error::{Error, SettingError};
 
-use super::Mesh;
-use glam::{Quat, Vec3};
+use super::{Aabb, Mesh};
+use glam::{Affine3A, Quat, Vec3};
 use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -266,6 +271,32 @@ fn placements(p: &GenParams, base_tris: usize) -> Vec<Placement> {
         .collect()
 }
 
+/// The room's materials (wall, floor, light) and the objects' (`obj0`...): name, diffuse
+/// colour, emission.
+type Materials = Vec<(String, [f32; 3], [f32; 3])>;
+
+fn default_materials() -> Materials {
+    let mut materials = vec![
+        ("wall".to_string(), [0.75, 0.75, 0.72], [0.0; 3]),
+        ("floor".to_string(), [0.45, 0.42, 0.40], [0.0; 3]),
+        ("light".to_string(), [0.0; 3], [12.0, 11.0, 9.5]),
+    ];
+    let colours = [
+        [0.8, 0.2, 0.2],
+        [0.2, 0.7, 0.25],
+        [0.2, 0.3, 0.8],
+        [0.8, 0.7, 0.2],
+        [0.7, 0.3, 0.7],
+        [0.25, 0.7, 0.75],
+        [0.85, 0.5, 0.25],
+        [0.6, 0.6, 0.6],
+    ];
+    for (i, c) in colours.iter().enumerate() {
+        materials.push((format!("obj{i}"), *c, [0.0; 3]));
+    }
+    materials
+}
+
 /// The room: 6 faces and the ceiling light (winding normal pointing down).
 fn room() -> (Vec<[f32; 3]>, Vec<[u32; 3]>, Vec<u32>) {
     let (x, y, z) = (ROOM.x, ROOM.y, ROOM.z);
@@ -326,24 +357,8 @@ pub fn generate(p: &GenParams) -> Result<Generated, Error> {
     let base = Base::new(p.base.as_ref())
         .map_err(|rule| Error::Setting(SettingError::new("base", "mesh", rule)))?;
     let places = placements(p, base.tris.len());
-    let mut materials = vec![
-        ("wall".to_string(), [0.75, 0.75, 0.72], [0.0; 3]),
-        ("floor".to_string(), [0.45, 0.42, 0.40], [0.0; 3]),
-        ("light".to_string(), [0.0; 3], [12.0, 11.0, 9.5]),
-    ];
-    let colours = [
-        [0.8, 0.2, 0.2],
-        [0.2, 0.7, 0.25],
-        [0.2, 0.3, 0.8],
-        [0.8, 0.7, 0.2],
-        [0.7, 0.3, 0.7],
-        [0.25, 0.7, 0.75],
-        [0.85, 0.5, 0.25],
-        [0.6, 0.6, 0.6],
-    ];
-    for (i, c) in colours.iter().enumerate() {
-        materials.push((format!("obj{i}"), *c, [0.0; 3]));
-    }
+    let materials = default_materials();
+
     let (mut positions, mut indices, mut material_ids) = room();
     let mut groups = vec![Group {
         first_tri: 0,
@@ -397,6 +412,243 @@ pub fn generate(p: &GenParams) -> Result<Generated, Error> {
     })
 }
 
+/// The instancing benchmark: the room, then (group 1) one object of exactly `p.triangles`
+/// triangles in its own space (the unit sphere, displaced like the copies' first), and
+/// `instances` placements of it, as [`generate`] would place that many copies.
+pub fn generate_instanced(
+    p: &GenParams,
+    instances: usize,
+) -> Result<(Generated, Vec<Affine3A>), Error> {
+    if p.triangles == 0 || p.triangles > u32::MAX as usize / 2 {
+        return Err(Error::Setting(SettingError::new(
+            "triangles",
+            p.triangles,
+            format!("must be 1 to {} (the instanced object's)", u32::MAX / 2),
+        )));
+    }
+    if instances == 0 || instances > 1 << 24 {
+        return Err(Error::Setting(SettingError::new(
+            "instances",
+            instances,
+            "must be 1 to 16777216",
+        )));
+    }
+    let base = match p.base.as_ref() {
+        Some(_) => Base::new(p.base.as_ref())
+            .map_err(|rule| Error::Setting(SettingError::new("base", "mesh", rule)))?,
+        None => {
+            // Subdivided until it has enough triangles (20 * 4^level).
+            let level = (0..12u32)
+                .find(|&l| 20usize << (2 * l) >= p.triangles)
+                .unwrap_or(12);
+            let (verts, tris) = icosphere(level);
+            Base {
+                verts,
+                tris,
+                displace: true,
+            }
+        }
+    };
+    if base.tris.len() < p.triangles {
+        return Err(Error::Setting(SettingError::new(
+            "triangles",
+            p.triangles,
+            format!("the base mesh has only {} triangles", base.tris.len()),
+        )));
+    }
+    // Placed as that many copies of the whole object would be.
+    let spread = GenParams {
+        triangles: ROOM_TRIANGLES + instances * p.triangles,
+        seed: p.seed,
+        base: None,
+    };
+    let places = placements(&spread, p.triangles);
+    let shape = Placement {
+        center: Vec3::ZERO,
+        rot: Quat::IDENTITY,
+        scale: 1.0,
+        ..places[0]
+    };
+    let (mut positions, mut indices, mut material_ids) = room();
+    let first_vertex = positions.len();
+    let tris = &base.tris[..p.triangles];
+    let mut remap = vec![u32::MAX; base.verts.len()];
+    for t in tris {
+        indices.push(t.map(|i| {
+            let r = &mut remap[i as usize];
+            if *r == u32::MAX {
+                *r = positions.len() as u32;
+                positions.push(
+                    shape
+                        .vertex(base.verts[i as usize], base.displace)
+                        .to_array(),
+                );
+            }
+            *r
+        }));
+    }
+    material_ids.extend(std::iter::repeat_n(3, p.triangles));
+    let groups = vec![
+        Group {
+            first_tri: 0,
+            tris: ROOM_TRIANGLES,
+            first_vertex: 0,
+            vertices: first_vertex,
+        },
+        Group {
+            first_tri: ROOM_TRIANGLES,
+            tris: p.triangles,
+            first_vertex,
+            vertices: positions.len() - first_vertex,
+        },
+    ];
+    let to_world = places
+        .iter()
+        .map(|pl| {
+            Affine3A::from_scale_rotation_translation(Vec3::splat(pl.scale), pl.rot, pl.center)
+        })
+        .collect();
+    Ok((
+        Generated {
+            positions,
+            indices,
+            material_ids,
+            materials: default_materials(),
+            copies: instances,
+            groups,
+        },
+        to_world,
+    ))
+}
+
+/// Writes the instancing benchmark of [`generate_instanced`] as `gltf_path` (glTF 2.0 JSON)
+/// with its buffer in `NAME.bin` and the camera sidecar `NAME.toml` beside it: mesh 0 the
+/// room (a primitive per material, the light emitting through
+/// `KHR_materials_emissive_strength`), mesh 1 the object, one node for the room and one per
+/// placement. Each file goes through a temporary file renamed into place.
+pub fn write_gltf(g: &Generated, to_world: &[Affine3A], gltf_path: &Path) -> Result<(), Error> {
+    let stem = gltf_path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| Error::File {
+            path: gltf_path.to_path_buf(),
+            message: "not a file name".into(),
+        })?;
+    let [room, object] = [g.groups[0], g.groups[1]];
+    let mut bin: Vec<u8> = Vec::new();
+    let mut views = Vec::new();
+    let mut accessors = Vec::new();
+    let mut add = |bin: &mut Vec<u8>, bytes: Vec<u8>, accessor: serde_json::Value| {
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        views.push(
+            serde_json::json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()}),
+        );
+        bin.extend(bytes);
+        let mut a = accessor;
+        a["bufferView"] = (views.len() - 1).into();
+        accessors.push(a);
+        accessors.len() - 1
+    };
+    let positions = |bin: &mut Vec<u8>,
+                     add: &mut dyn FnMut(&mut Vec<u8>, Vec<u8>, serde_json::Value) -> usize,
+                     gr: Group| {
+        let vs = &g.positions[gr.first_vertex..gr.first_vertex + gr.vertices];
+        let mut b = Aabb::EMPTY;
+        vs.iter().for_each(|p| b.grow(Vec3::from(*p)));
+        let bytes = vs.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
+        add(
+            bin,
+            bytes,
+            serde_json::json!({"componentType": 5126, "type": "VEC3", "count": vs.len(),
+            "min": b.min.to_array(), "max": b.max.to_array()}),
+        )
+    };
+    let room_pos = positions(&mut bin, &mut add, room);
+    let object_pos = positions(&mut bin, &mut add, object);
+    // One primitive per material, indices relative to the group's first vertex.
+    let mut primitives = |bin: &mut Vec<u8>, gr: Group, pos: usize| -> Vec<serde_json::Value> {
+        let mut out = Vec::new();
+        for m in 0..g.materials.len() as u32 {
+            let idx: Vec<u32> = (gr.first_tri..gr.first_tri + gr.tris)
+                .filter(|&t| g.material_ids[t] == m)
+                .flat_map(|t| g.indices[t].map(|i| i - gr.first_vertex as u32))
+                .collect();
+            if idx.is_empty() {
+                continue;
+            }
+            let bytes = idx.iter().flat_map(|i| i.to_le_bytes()).collect();
+            let a = add(
+                bin,
+                bytes,
+                serde_json::json!({"componentType": 5125, "type": "SCALAR", "count": idx.len()}),
+            );
+            out.push(
+                serde_json::json!({"attributes": {"POSITION": pos}, "indices": a, "material": m}),
+            );
+        }
+        out
+    };
+    let room_prims = primitives(&mut bin, room, room_pos);
+    let object_prims = primitives(&mut bin, object, object_pos);
+    let materials: Vec<serde_json::Value> = g
+        .materials
+        .iter()
+        .map(|(name, kd, ke)| {
+            let strength = ke.iter().copied().fold(0.0f32, f32::max);
+            let mut m = serde_json::json!({"name": name, "pbrMetallicRoughness": {
+                "baseColorFactor": [kd[0], kd[1], kd[2], 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0}});
+            if strength > 0.0 {
+                m["emissiveFactor"] = serde_json::json!(ke.map(|x| x / strength));
+                m["extensions"] = serde_json::json!({"KHR_materials_emissive_strength": {"emissiveStrength": strength}});
+            }
+            m
+        })
+        .collect();
+    let mut nodes = vec![serde_json::json!({"name": "room", "mesh": 0})];
+    nodes.extend(to_world.iter().enumerate().map(|(i, a)| {
+        let m = glam::Mat4::from(*a).to_cols_array();
+        serde_json::json!({"name": format!("object{i}"), "mesh": 1, "matrix": m})
+    }));
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0", "generator": "clustray gen-scene --instances"},
+        "extensionsUsed": ["KHR_materials_emissive_strength"],
+        "scene": 0,
+        "scenes": [{"nodes": (0..nodes.len()).collect::<Vec<_>>()}],
+        "nodes": nodes,
+        "meshes": [{"name": "room", "primitives": room_prims}, {"name": "object", "primitives": object_prims}],
+        "materials": materials,
+        "buffers": [{"uri": format!("{stem}.bin"), "byteLength": bin.len()}],
+        "bufferViews": views,
+        "accessors": accessors,
+    });
+    write_atomic(&gltf_path.with_extension("bin"), |w| w.write_all(&bin))?;
+    write_camera(&gltf_path.with_extension("toml"))?;
+    write_atomic(gltf_path, |w| {
+        serde_json::to_writer(&mut *w, &doc).map_err(std::io::Error::other)
+    })
+}
+
+/// Writes the camera sidecar (inside the room, looking at the objects).
+fn write_camera(toml_path: &Path) -> Result<(), Error> {
+    write_atomic(toml_path, |w| {
+        writeln!(
+            w,
+            "# clustray gen-scene camera: inside the room, looking at the objects"
+        )?;
+        writeln!(
+            w,
+            "width = 640\nheight = 480\nenvironment = [0.0, 0.0, 0.0]\n"
+        )?;
+        writeln!(w, "[camera]")?;
+        writeln!(w, "position = [5.0, 2.2, 0.4]")?;
+        writeln!(w, "target = [5.0, 1.4, 6.0]")?;
+        writeln!(w, "up = [0.0, 1.0, 0.0]")?;
+        writeln!(w, "fov = 70.0")
+    })
+}
+
 fn io_err(path: &Path, e: std::io::Error) -> Error {
     Error::File {
         path: path.to_path_buf(),
@@ -442,21 +694,7 @@ pub fn write_scene(g: &Generated, obj_path: &Path) -> Result<(), Error> {
         }
         Ok(())
     })?;
-    write_atomic(toml_path.as_path(), |w| {
-        writeln!(
-            w,
-            "# clustray gen-scene camera: inside the room, looking at the objects"
-        )?;
-        writeln!(
-            w,
-            "width = 640\nheight = 480\nenvironment = [0.0, 0.0, 0.0]\n"
-        )?;
-        writeln!(w, "[camera]")?;
-        writeln!(w, "position = [5.0, 2.2, 0.4]")?;
-        writeln!(w, "target = [5.0, 1.4, 6.0]")?;
-        writeln!(w, "up = [0.0, 1.0, 0.0]")?;
-        writeln!(w, "fov = 70.0")
-    })?;
+    write_camera(&toml_path)?;
     // Each group (room, then one per object) is formatted into its own buffer, in parallel;
     // face indices are global (OBJ numbers vertices across the whole file).
     let chunks: Vec<Vec<u8>> = g
