@@ -23,6 +23,11 @@ use glam::Vec3;
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// Fewer rays than this reaching an instance are traced ray by ray even in a cluster: split
+/// among instances a cluster is a few rays each, too few for the group walk to pay (measured
+/// on `gen-scene --instances`).
+const SMALL: usize = 64;
+
 /// Instances per leaf of the top tree.
 const LEAF: usize = 2;
 
@@ -328,7 +333,7 @@ impl InstanceLevel {
             Ray::new(o, d, r.tnear, r.tfar, r.id)
         }));
         let bvh = &self.prototypes[instance.prototype() as usize];
-        if cluster {
+        if cluster && shadows.len() >= SMALL {
             for ch in shadows.chunks_mut(crate::backend::bvh::MAX_CLUSTER) {
                 bvh.occluded_cluster::<COUNT>(ch, params, c);
             }
@@ -351,7 +356,7 @@ fn trace_prototype<const COUNT: bool>(
     params: &WalkParams,
     c: &mut Counters,
 ) {
-    if cluster {
+    if cluster && hits.len() >= SMALL {
         for ch in hits.chunks_mut(crate::backend::bvh::MAX_CLUSTER) {
             bvh.intersect_cluster::<COUNT>(ch, params, c);
         }
