@@ -70,13 +70,16 @@ pub struct clustray_hit {
     /// Distance along the ray, in units of the ray direction's length.
     pub t: f32,
     /// Index of the triangle hit (the OBJ's faces after triangulation, or the caller's index
-    /// array), or `CLUSTRAY_INVALID_ID`.
+    /// array), or `CLUSTRAY_INVALID_ID`. In a glTF scene whose meshes are instanced (a mesh
+    /// several nodes use), the stored triangle of the mesh: which placement was hit is not
+    /// reported (this struct has no field for it; adding one changes the ABI).
     pub primitive: u32,
     /// Barycentric weight of the triangle's second vertex.
     pub u: f32,
     /// Barycentric weight of the triangle's third vertex.
     pub v: f32,
-    /// Unnormalised geometric normal, `cross(v1 - v0, v2 - v0)` (Embree's `Ng`).
+    /// Unnormalised geometric normal, `cross(v1 - v0, v2 - v0)` (Embree's `Ng`), in scene
+    /// space (an instance's placed by its transform).
     pub normal: [f32; 3],
 }
 
