@@ -172,13 +172,14 @@ fn rays(n: usize) -> Vec<RayHit> {
 
 fn backends(scene: &Scene) -> Vec<(String, Box<dyn Backend>)> {
     let mut v: Vec<(String, Box<dyn Backend>)> = Vec::new();
-    let e = build(
-        scene,
-        BackendChoice::Embree(EmbreeMode::Auto),
-        BuildQuality::High,
-    )
-    .expect("embree");
-    v.push(("embree".into(), e.backend));
+    // Every Embree mode the linked Embree has (the coherent stream is replaced on instanced
+    // scenes: it did not return on them).
+    let device = clustray::embree::Device::new().expect("device");
+    for mode in EmbreeMode::ALL.into_iter().filter(|m| m.available()) {
+        let e = clustray::backend::embree::EmbreeBackend::new(&device, &scene.mesh, mode)
+            .expect("embree");
+        v.push((format!("embree-{}", mode.as_str()), Box::new(e)));
+    }
     for mode in [BvhMode::Cluster, BvhMode::Single] {
         v.push((
             format!("bvh-{}", mode.as_str()),

@@ -127,6 +127,24 @@ impl EmbreeMode {
         )
     }
 
+    /// [`EmbreeMode::resolve`] on a scene with or without instancing: on an instanced scene
+    /// the modes with Embree's coherent flag are replaced by their incoherent twins (stream,
+    /// packets of the same width). Embree 3.13.5 with the coherent flag did not return on
+    /// instanced scenes: `render --embree-mode coherent-stream` of `gen-scene --instances
+    /// 1000`, 64x64 at 1 spp, still running after 60 s (every other mode: milliseconds), and
+    /// `coherent-packet16` on `tests/instancing.rs`'s cubes (AVX-512 machine); `auto` picks
+    /// the coherent stream for camera rays.
+    pub fn resolve_on(self, kind: StreamKind, instanced: bool) -> EmbreeMode {
+        match self.resolve(kind) {
+            m if !instanced => m,
+            EmbreeMode::CoherentStream => EmbreeMode::IncoherentStream,
+            EmbreeMode::CoherentPacket4 => EmbreeMode::Packet4,
+            EmbreeMode::CoherentPacket8 => EmbreeMode::Packet8,
+            EmbreeMode::CoherentPacket16 => EmbreeMode::Packet16,
+            m => m,
+        }
+    }
+
     /// The concrete mode used for a stream of this kind: itself, or for `auto` the fastest
     /// measured on this Embree generation (BENCHMARKS.md, "Embree modes"). Embree 3: coherent
     /// stream for camera rays, incoherent stream per cluster, a `rtcIntersect1` loop for
@@ -191,8 +209,12 @@ pub fn embree_version() -> &'static str {
 struct Submissions([Submission; 3]);
 
 impl Submissions {
-    fn new(mode: EmbreeMode) -> Result<Submissions, SettingError> {
-        let of = |k| mode.resolve(k).submission();
+    /// The submissions of `mode` on a scene with or without `instances`
+    /// ([`EmbreeMode::resolve_on`]).
+    fn new(mode: EmbreeMode, instances: bool) -> Result<Submissions, SettingError> {
+        // The mode asked for must exist on the linked Embree, even where it is replaced.
+        mode.check()?;
+        let of = |k| mode.resolve_on(k, instances).submission();
         Ok(Submissions([
             of(StreamKind::Primary)?,
             of(StreamKind::Cluster)?,
@@ -325,7 +347,7 @@ impl EmbreeBackend {
         quality: BuildQuality,
         filter: Option<Arc<dyn HitFilter>>,
     ) -> Result<Self, Error> {
-        let submit = Submissions::new(mode)?;
+        let submit = Submissions::new(mode, !mesh.instancing.is_empty())?;
         let mut b = SceneBuilder::new(device, quality, SceneFlags::default())?;
         let world = mesh.world_triangles();
         let id = b.attach_triangles(&mesh.positions, &mesh.indices[..world])?;

@@ -202,12 +202,14 @@ impl Engines {
             // The factory's BVH (no alpha filter: the workload traces the bare mesh), kept
             // concrete for the counting twin and the build statistics.
             let built = crate::backend::build_bvh(mesh, quality, None)?;
+            let level = crate::bvh::InstanceLevel::build(mesh, quality.bvh(), None, &built);
             let s = t.elapsed().as_secs_f64();
             let bpt = built.stats().bytes_per_triangle;
             let isa = built.isa();
-            let counting =
-                BvhBackend::from_bvh(built.clone(), BvhMode::Cluster).with_counters(true);
-            let timed = BvhBackend::from_bvh(built, BvhMode::Cluster);
+            let counting = BvhBackend::from_bvh(built.clone(), BvhMode::Cluster)
+                .with_instances(level.clone())
+                .with_counters(true);
+            let timed = BvhBackend::from_bvh(built, BvhMode::Cluster).with_instances(level);
             (Some((timed, counting)), Some(s), Some((bpt, isa)))
         } else {
             (None, None, None)
@@ -227,11 +229,16 @@ impl Engines {
         &self.embree
     }
 
-    /// True if the engine's backend was built.
+    /// True if the engine's backend was built. The entry-cut engine walks the world
+    /// triangles' tree only, so it is not run on a mesh with instancing.
     pub fn has(&self, e: Engine) -> bool {
         match e {
             Engine::Embree(m) => m.available(),
-            Engine::Bvh { .. } | Engine::BvhEntry => self.bvh.is_some(),
+            Engine::Bvh { .. } => self.bvh.is_some(),
+            Engine::BvhEntry => self
+                .bvh
+                .as_ref()
+                .is_some_and(|(b, _)| b.instances().is_none()),
         }
     }
 

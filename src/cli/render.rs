@@ -408,10 +408,10 @@ macro_rules! outln {
 /// The summary's `embree:` line when the backend is Embree: which generation traced, and how
 /// each kind of stream was submitted (`embree: 4.3.3, mode auto: camera rays coherent-packet8,
 /// clusters packet8, unordered single`).
-fn embree_note(a: &RenderArgs) -> Option<String> {
+fn embree_note(a: &RenderArgs, instanced: bool) -> Option<String> {
     use clustray::backend::StreamKind;
     let mode = EmbreeMode::parse(&a.embree_mode).filter(|_| a.backend == "embree")?;
-    let by_kind = |k| mode.resolve(k).as_str();
+    let by_kind = |k| mode.resolve_on(k, instanced).as_str();
     Some(format!(
         "embree: {}, mode {}: camera rays {}, clusters {}, unordered {}",
         clustray::embree::EMBREE_VERSION,
@@ -459,7 +459,7 @@ fn print_summary(
             scene.mesh.triangle_count()
         );
     }
-    if let Some(note) = embree_note(a) {
+    if let Some(note) = embree_note(a, !scene.mesh.instancing.is_empty()) {
         outln!("{note}");
     }
     outln!("depth       rays     shadow   clusters  mean  max   order ms  trace ms  shade ms");

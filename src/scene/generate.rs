@@ -521,6 +521,67 @@ pub fn generate_instanced(
     ))
 }
 
+/// The binary buffer of [`write_gltf`] with its buffer views and accessors.
+#[derive(Default)]
+struct GltfBuffer {
+    bin: Vec<u8>,
+    views: Vec<serde_json::Value>,
+    accessors: Vec<serde_json::Value>,
+}
+
+impl GltfBuffer {
+    /// Appends `bytes` (4-byte aligned) as a view read by `accessor`; returns its index.
+    fn add(&mut self, bytes: Vec<u8>, mut accessor: serde_json::Value) -> usize {
+        while !self.bin.len().is_multiple_of(4) {
+            self.bin.push(0);
+        }
+        self.views.push(serde_json::json!({
+            "buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len()
+        }));
+        self.bin.extend(bytes);
+        accessor["bufferView"] = (self.views.len() - 1).into();
+        self.accessors.push(accessor);
+        self.accessors.len() - 1
+    }
+
+    /// The vertices of group `gr` as a `VEC3` float accessor (with the bounds glTF asks for).
+    fn positions(&mut self, positions: &[[f32; 3]], gr: Group) -> usize {
+        let vs = &positions[gr.first_vertex..gr.first_vertex + gr.vertices];
+        let mut b = Aabb::EMPTY;
+        vs.iter().for_each(|p| b.grow(Vec3::from(*p)));
+        let bytes = vs.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
+        self.add(
+            bytes,
+            serde_json::json!({"componentType": 5126, "type": "VEC3", "count": vs.len(),
+                "min": b.min.to_array(), "max": b.max.to_array()}),
+        )
+    }
+
+    /// Group `gr`'s triangles as one primitive per material, indices relative to the group's
+    /// first vertex, positions from accessor `pos`.
+    fn primitives(&mut self, g: &Generated, gr: Group, pos: usize) -> Vec<serde_json::Value> {
+        let mut out = Vec::new();
+        for m in 0..g.materials.len() as u32 {
+            let idx: Vec<u32> = (gr.first_tri..gr.first_tri + gr.tris)
+                .filter(|&t| g.material_ids[t] == m)
+                .flat_map(|t| g.indices[t].map(|i| i - gr.first_vertex as u32))
+                .collect();
+            if idx.is_empty() {
+                continue;
+            }
+            let bytes = idx.iter().flat_map(|i| i.to_le_bytes()).collect();
+            let a = self.add(
+                bytes,
+                serde_json::json!({"componentType": 5125, "type": "SCALAR", "count": idx.len()}),
+            );
+            out.push(
+                serde_json::json!({"attributes": {"POSITION": pos}, "indices": a, "material": m}),
+            );
+        }
+        out
+    }
+}
+
 /// Writes the instancing benchmark of [`generate_instanced`] as `gltf_path` (glTF 2.0 JSON)
 /// with its buffer in `NAME.bin` and the camera sidecar `NAME.toml` beside it: mesh 0 the
 /// room (a primitive per material, the light emitting through
@@ -535,63 +596,16 @@ pub fn write_gltf(g: &Generated, to_world: &[Affine3A], gltf_path: &Path) -> Res
             message: "not a file name".into(),
         })?;
     let [room, object] = [g.groups[0], g.groups[1]];
-    let mut bin: Vec<u8> = Vec::new();
-    let mut views = Vec::new();
-    let mut accessors = Vec::new();
-    let mut add = |bin: &mut Vec<u8>, bytes: Vec<u8>, accessor: serde_json::Value| {
-        while bin.len() % 4 != 0 {
-            bin.push(0);
-        }
-        views.push(
-            serde_json::json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()}),
-        );
-        bin.extend(bytes);
-        let mut a = accessor;
-        a["bufferView"] = (views.len() - 1).into();
-        accessors.push(a);
-        accessors.len() - 1
-    };
-    let positions = |bin: &mut Vec<u8>,
-                     add: &mut dyn FnMut(&mut Vec<u8>, Vec<u8>, serde_json::Value) -> usize,
-                     gr: Group| {
-        let vs = &g.positions[gr.first_vertex..gr.first_vertex + gr.vertices];
-        let mut b = Aabb::EMPTY;
-        vs.iter().for_each(|p| b.grow(Vec3::from(*p)));
-        let bytes = vs.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
-        add(
-            bin,
-            bytes,
-            serde_json::json!({"componentType": 5126, "type": "VEC3", "count": vs.len(),
-            "min": b.min.to_array(), "max": b.max.to_array()}),
-        )
-    };
-    let room_pos = positions(&mut bin, &mut add, room);
-    let object_pos = positions(&mut bin, &mut add, object);
-    // One primitive per material, indices relative to the group's first vertex.
-    let mut primitives = |bin: &mut Vec<u8>, gr: Group, pos: usize| -> Vec<serde_json::Value> {
-        let mut out = Vec::new();
-        for m in 0..g.materials.len() as u32 {
-            let idx: Vec<u32> = (gr.first_tri..gr.first_tri + gr.tris)
-                .filter(|&t| g.material_ids[t] == m)
-                .flat_map(|t| g.indices[t].map(|i| i - gr.first_vertex as u32))
-                .collect();
-            if idx.is_empty() {
-                continue;
-            }
-            let bytes = idx.iter().flat_map(|i| i.to_le_bytes()).collect();
-            let a = add(
-                bin,
-                bytes,
-                serde_json::json!({"componentType": 5125, "type": "SCALAR", "count": idx.len()}),
-            );
-            out.push(
-                serde_json::json!({"attributes": {"POSITION": pos}, "indices": a, "material": m}),
-            );
-        }
-        out
-    };
-    let room_prims = primitives(&mut bin, room, room_pos);
-    let object_prims = primitives(&mut bin, object, object_pos);
+    let mut out = GltfBuffer::default();
+    let room_pos = out.positions(&g.positions, room);
+    let object_pos = out.positions(&g.positions, object);
+    let room_prims = out.primitives(g, room, room_pos);
+    let object_prims = out.primitives(g, object, object_pos);
+    let GltfBuffer {
+        bin,
+        views,
+        accessors,
+    } = out;
     let materials: Vec<serde_json::Value> = g
         .materials
         .iter()
