@@ -372,9 +372,29 @@ impl EmbreeBackend {
         self.mode
     }
 
-    /// The committed Embree scene.
+    /// The committed Embree scene (its hits on instances in Embree's numbering: trace through
+    /// the backend for the mesh's).
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+
+    /// True when the scene has instances.
+    pub fn is_instanced(&self) -> bool {
+        self.instances.is_some()
+    }
+
+    /// Closest hits submitted as `how` (the benchmarks' per-mode views), numbered as
+    /// [`Backend::intersect`] numbers them.
+    pub(crate) fn intersect_as(&self, rays: &mut [RayHit], how: Submission) {
+        self.scene.intersect(rays, how);
+        if let Some(p) = &self.instances {
+            p.renumber(rays);
+        }
+    }
+
+    /// Occlusion submitted as `how`.
+    pub(crate) fn occluded_as(&self, rays: &mut [Ray], how: Submission) {
+        self.scene.occluded(rays, how);
     }
 }
 
@@ -384,14 +404,11 @@ impl Backend for EmbreeBackend {
     }
 
     fn intersect(&self, rays: &mut [RayHit], kind: StreamKind) {
-        self.scene.intersect(rays, self.submit.get(kind));
-        if let Some(p) = &self.instances {
-            p.renumber(rays);
-        }
+        self.intersect_as(rays, self.submit.get(kind));
     }
 
     fn occluded(&self, rays: &mut [Ray], kind: StreamKind) {
-        self.scene.occluded(rays, self.submit.get(kind));
+        self.occluded_as(rays, self.submit.get(kind));
     }
 }
 

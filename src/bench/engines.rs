@@ -9,7 +9,7 @@
 use crate::backend::bvh::{BvhBackend, BvhMode};
 use crate::backend::embree::{EmbreeBackend, EmbreeMode};
 use crate::backend::{Backend, BackendChoice, StreamKind, TraversalStats};
-use crate::embree::{Scene as EmbreeScene, Submission, HAS_STREAMS};
+use crate::embree::{Submission, HAS_STREAMS};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Mesh;
 use std::time::Instant;
@@ -132,17 +132,25 @@ impl Engine {
 
 /// Embree's committed scene seen through one submission mode.
 pub struct EmbreeView<'a> {
-    scene: &'a EmbreeScene,
+    backend: &'a EmbreeBackend,
     how: Submission,
 }
 
 impl<'a> EmbreeView<'a> {
-    /// `scene` traced in `mode` (`Auto` behaves as `Single`); an error for a mode the linked
-    /// Embree does not have ([`EmbreeMode::check`]).
-    pub fn new(scene: &'a EmbreeScene, mode: EmbreeMode) -> Result<Self, crate::Error> {
+    /// `backend`'s scene traced in `mode` (`Auto` behaves as `Single`; on an instanced scene
+    /// the coherent modes as their incoherent twins, [`EmbreeMode::resolve_on`]); an error for
+    /// a mode the linked Embree does not have ([`EmbreeMode::check`]).
+    pub fn new(backend: &'a EmbreeBackend, mode: EmbreeMode) -> Result<Self, crate::Error> {
+        mode.check()?;
+        let mode = match mode {
+            EmbreeMode::Auto => EmbreeMode::Single,
+            m => m,
+        };
         Ok(EmbreeView {
-            scene,
-            how: mode.submission()?,
+            backend,
+            how: mode
+                .resolve_on(StreamKind::Unordered, backend.is_instanced())
+                .submission()?,
         })
     }
 }
@@ -153,11 +161,11 @@ impl Backend for EmbreeView<'_> {
     }
 
     fn intersect(&self, rays: &mut [RayHit], _kind: StreamKind) {
-        self.scene.intersect(rays, self.how);
+        self.backend.intersect_as(rays, self.how);
     }
 
     fn occluded(&self, rays: &mut [Ray], _kind: StreamKind) {
-        self.scene.occluded(rays, self.how);
+        self.backend.occluded_as(rays, self.how);
     }
 }
 
@@ -254,7 +262,7 @@ impl Engines {
     pub fn intersect(&self, e: Engine, rays: &mut [RayHit]) {
         match e {
             Engine::Embree(m) => {
-                if let Ok(view) = EmbreeView::new(self.embree.scene(), m) {
+                if let Ok(view) = EmbreeView::new(&self.embree, m) {
                     view.intersect(rays, e.kind());
                 }
             }
@@ -272,7 +280,7 @@ impl Engines {
     pub fn occluded(&self, e: Engine, rays: &mut [Ray]) {
         match e {
             Engine::Embree(m) => {
-                if let Ok(view) = EmbreeView::new(self.embree.scene(), m) {
+                if let Ok(view) = EmbreeView::new(&self.embree, m) {
                     view.occluded(rays, e.kind());
                 }
             }
