@@ -685,6 +685,18 @@ mod tests {
             0.2,
             1.4,
         ));
+        // Instancing: the last two triangles a prototype, placed twice.
+        let n = scene.mesh.triangle_count() as u32;
+        scene.mesh.instancing = Instancing {
+            prototypes: std::iter::once(n - 2..n).collect(),
+            instances: [
+                glam::Affine3A::from_translation(Vec3::X),
+                glam::Affine3A::from_rotation_y(0.3),
+            ]
+            .into_iter()
+            .map(|a| Instance::new(0, a).expect("invertible"))
+            .collect(),
+        };
         let spec = SkySpec {
             background: BackgroundSpec::Constant(Vec3::new(0.25, 0.5, 1.0)),
             sun: Some(SunSpec {
