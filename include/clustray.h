@@ -159,6 +159,20 @@ typedef struct clustray_sky {
     float sun_angle_deg;
 } clustray_sky;
 
+// How renders of a scene made by `clustray_scene_new_with_caustics` estimate the caustics
+// layer (`--caustics`, `--photons`, `--photon-radius` of the command line). All-zero is the
+// default: path tracing alone.
+typedef struct clustray_caustics {
+    // 0: path tracing alone; 1: photons (a progressive photon map per sample of a pixel,
+    // traced from the emissive triangles).
+    uint32_t photons;
+    // Photons emitted per photon pass; 0 (the default): one per four pixels, at least 4096.
+    uint32_t photons_per_pass;
+    // The first pass's lookup radius in scene units, positive and finite; 0 (the default):
+    // 1/200 of the scene's bounding box diagonal.
+    float photon_radius;
+} clustray_caustics;
+
 // Options of `clustray_trace` and `clustray_occluded`; initialise with
 // `clustray_trace_options_init` (or zero it: all-zero options are the defaults), then change
 // what you need. Passing NULL uses the defaults.
@@ -507,6 +521,23 @@ clustray_error clustray_sky_init(struct clustray_sky *sky);
 clustray_error clustray_scene_new_with_sky(const struct clustray_scene *scene,
                                            const struct clustray_sky *sky,
                                            struct clustray_scene **out_scene);
+
+// Makes a scene whose renders estimate the caustics layer as `caustics` says (photon maps
+// traced through the same ordered ray streams as the camera paths, or path tracing alone).
+// The new scene shares `scene`'s geometry, materials, camera, sky and acceleration structure
+// and holds its own reference to them, so either may be released first. On success
+// `*out_scene` holds a new reference; on failure it is set to NULL.
+//
+// Errors: `NULL_ARGUMENT`, `INVALID_ARGUMENT` (not a live scene; `photons` not 0 or 1; a
+// negative or non-finite radius; photon knobs without `photons = 1` — the message names the
+// field).
+//
+// # Safety
+// `scene` is NULL or a live scene; `caustics` is NULL or readable; `out_scene` is NULL or
+// points to writable storage for one pointer.
+clustray_error clustray_scene_new_with_caustics(const struct clustray_scene *scene,
+                                                const struct clustray_caustics *caustics,
+                                                struct clustray_scene **out_scene);
 
 // Fills `*opts` with the default trace options: clustered order, seed 0, and the default
 // cluster shape (all three knobs 0: 45-degree direction cells, 8 origin cells per axis,

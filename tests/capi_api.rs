@@ -1400,3 +1400,106 @@ fn the_c_abi_and_the_command_line_refuse_too_many_threads_alike() {
         );
     }
 }
+
+fn with_caustics(scene: &Scene, c: &clustray_caustics) -> Result<Scene, (clustray_error, String)> {
+    let mut out = null_mut();
+    // SAFETY: live scene, readable caustics, valid out-pointer.
+    let code = unsafe { clustray_scene_new_with_caustics(scene.0, c, &mut out) };
+    if code == CLUSTRAY_OK {
+        Ok(Scene(out))
+    } else {
+        assert!(out.is_null(), "out_scene not NULL after an error");
+        Err((code, last_message()))
+    }
+}
+
+/// Photon caustics through the C ABI: the caustics layer changes (and still adds up with the
+/// others to the beauty), every order gives the same bits, and bad knobs are refused by name.
+#[test]
+fn photon_caustics_are_reachable_and_checked() {
+    let dev = Device::new(CLUSTRAY_BACKEND_EMBREE, 2);
+    let dir = common::unzip::shared_scene_dir("CornellBox");
+    let base = Scene::obj(&dev, &dir.join("CornellBox-Sphere.obj"));
+    let photons = with_caustics(
+        &base,
+        &clustray_caustics {
+            photons: 1,
+            photons_per_pass: 32768,
+            photon_radius: 0.0,
+        },
+    )
+    .expect("photons");
+    let render = |scene: &Scene, order| {
+        let mut o = small_render(order);
+        (o.width, o.height, o.spp, o.max_depth) = (32, 32, 4, 5);
+        o.use_camera = 1;
+        o.camera = clustray_camera {
+            position: [0.0, 1.0, 3.9],
+            target: [0.0, 1.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            fov_y_deg: 40.0,
+        };
+        let n = (o.width * o.height * 4) as usize;
+        let (mut rgba, mut layers) = (vec![f32::NAN; n], vec![f32::NAN; 4 * n]);
+        // SAFETY: buffers of the stated lengths.
+        ok(unsafe {
+            clustray_render(
+                scene.0,
+                &o,
+                rgba.as_mut_ptr(),
+                n,
+                layers.as_mut_ptr(),
+                4 * n,
+                null_mut(),
+                0,
+            )
+        });
+        (rgba, layers)
+    };
+    let (paths_rgba, paths_layers) = render(&base, CLUSTRAY_ORDER_CLUSTERED);
+    let (rgba, layers) = render(&photons, CLUSTRAY_ORDER_CLUSTERED);
+    let n = rgba.len();
+    assert_ne!(
+        paths_layers[3 * n..],
+        layers[3 * n..],
+        "caustics layer unchanged"
+    );
+    assert_eq!(paths_layers[..n], layers[..n], "direct layer changed");
+    assert_ne!(paths_rgba, rgba);
+    for i in (0..n).filter(|i| i % 4 != 3) {
+        let sum: f32 = (0..4).map(|l| layers[l * n + i]).sum();
+        assert!((sum - rgba[i]).abs() <= 1e-3 * rgba[i].max(1.0), "{i}");
+    }
+    let (random, _) = render(&photons, CLUSTRAY_ORDER_RANDOM);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&rgba), bits(&random));
+    for (c, field) in [
+        (
+            clustray_caustics {
+                photons: 1,
+                photons_per_pass: 0,
+                photon_radius: -1.0,
+            },
+            "caustics.photon_radius",
+        ),
+        (
+            clustray_caustics {
+                photons: 2,
+                ..Default::default()
+            },
+            "caustics.photons",
+        ),
+        (
+            clustray_caustics {
+                photons: 0,
+                photons_per_pass: 10,
+                photon_radius: 0.0,
+            },
+            "caustics.photons_per_pass",
+        ),
+    ] {
+        let (code, msg) = with_caustics(&base, &c).err().expect("refused");
+        assert_eq!(code, CLUSTRAY_ERROR_INVALID_ARGUMENT);
+        assert!(msg.contains(field), "{field}: {msg}");
+    }
+}

@@ -159,6 +159,20 @@ fn bad_parameters_exit_2_with_one_line_before_work() {
         (vec!["--order", "sideways"], "sideways"),
         (vec!["--threads", "0"], "--threads"),
         (vec!["--spp", "-3"], "-3"),
+        (
+            vec!["--caustics", "photons", "--photons", "0"],
+            "--photons 0",
+        ),
+        (
+            vec!["--caustics", "photons", "--photon-radius", "0"],
+            "--photon-radius 0",
+        ),
+        (
+            vec!["--caustics", "photons", "--photon-radius", "-1"],
+            "--photon-radius",
+        ),
+        (vec!["--photons", "1000"], "--caustics photons"),
+        (vec!["--caustics", "beams"], "beams"),
     ];
     for (extra, needle) in cases {
         let mut args = vec!["render", &s, "--out", &out_png];
@@ -307,4 +321,71 @@ fn embree_modes_the_linked_embree_lacks_exit_2_naming_the_mode_and_the_version()
         0
     };
     assert_eq!(lacking, expected);
+}
+
+/// `--caustics photons` prints its photon passes in the summary and the JSON, and the EXR's
+/// layers still add up to the beauty.
+#[test]
+fn photon_caustics_are_reported_and_keep_the_layers_exact() {
+    let dir = tmpdir("cli_photons");
+    let json = dir.join("s.json");
+    let png = dir.join("p.png").display().to_string();
+    let exr = dir.join("p.exr");
+    let scene = common::unzip::shared_scene_dir("CornellBox").join("CornellBox-Sphere.obj");
+    let out = clustray(&[
+        "render",
+        scene.to_str().unwrap(),
+        "--width",
+        "24",
+        "--height",
+        "24",
+        "--spp",
+        "2",
+        "--caustics",
+        "photons",
+        "--photons",
+        "5000",
+        "--out",
+        &png,
+        "--exr",
+        exr.to_str().unwrap(),
+        "--stats-json",
+        json.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("photons: 2 pass(es) of 5000 photons")),
+        "{text}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["caustics"], "photons");
+    assert_eq!(v["photons"]["per_pass"], 5000);
+    assert!(v["photons"]["rays"].as_u64().unwrap() > 0);
+    let img = clustray::image_io::read_exr(&exr).expect("exr");
+    let ch = |name: &str| {
+        img.channel(name)
+            .unwrap_or_else(|| panic!("no channel {name}"))
+            .to_vec()
+    };
+    for c in ["R", "G", "B"] {
+        let beauty = ch(c);
+        let layers: Vec<Vec<f32>> = ["direct", "specular", "indirect", "caustics"]
+            .iter()
+            .map(|l| ch(&format!("{l}.{c}")))
+            .collect();
+        for (i, b) in beauty.iter().enumerate() {
+            let sum: f32 = layers.iter().map(|l| l[i]).sum();
+            assert!(
+                (sum - b).abs() <= 1e-3 * b.abs().max(1.0),
+                "{c} {i}: {sum} vs {b}"
+            );
+        }
+    }
 }

@@ -50,7 +50,7 @@ pub use record::{
     CLUSTRAY_RAYS_SHADOW, CLUSTRAY_RAYS_UNLABELLED,
 };
 pub use render::{clustray_render, clustray_render_options_init};
-pub use sky::{clustray_scene_new_with_sky, clustray_sky_init};
+pub use sky::{clustray_scene_new_with_caustics, clustray_scene_new_with_sky, clustray_sky_init};
 pub use trace::{clustray_occluded, clustray_trace, clustray_trace_options_init};
 pub use types::*;
 

@@ -52,6 +52,8 @@ pub struct clustray_scene {
     pub(crate) backend: Arc<dyn Backend>,
     /// The sky renders use instead of `scene.sky`.
     pub(crate) sky: Option<crate::sky::Sky>,
+    /// How renders estimate the caustics layer.
+    pub(crate) caustics: crate::render::Caustics,
 }
 
 impl clustray_scene {
@@ -64,6 +66,21 @@ impl clustray_scene {
             bounds: self.bounds,
             backend: Arc::clone(&self.backend),
             sky: Some(sky),
+            caustics: self.caustics,
+        }
+    }
+
+    /// A scene sharing this one's geometry, device, acceleration structure and sky, whose
+    /// renders estimate caustics by `caustics`.
+    pub(crate) fn with_caustics(&self, caustics: crate::render::Caustics) -> clustray_scene {
+        clustray_scene {
+            magic: SCENE_MAGIC,
+            device: Arc::clone(&self.device),
+            scene: Arc::clone(&self.scene),
+            bounds: self.bounds,
+            backend: Arc::clone(&self.backend),
+            sky: self.sky.clone(),
+            caustics,
         }
     }
 }
@@ -309,6 +326,7 @@ unsafe fn finish_scene(
                 bounds,
                 backend,
                 sky: None,
+                caustics: crate::render::Caustics::Paths,
             },
         )
     };

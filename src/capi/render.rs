@@ -133,6 +133,7 @@ pub(crate) fn render_into(
     let settings = RenderSettings {
         camera,
         sky: scene.sky.clone(),
+        caustics: scene.caustics,
         ..settings
     };
     let cancel_flag = o.cancel;

@@ -2,7 +2,7 @@
 
 use super::error::{clustray_error, guard, Error, CLUSTRAY_ERROR_IO};
 use super::object::{clear_out, clustray_scene, hand_out, path_from_bytes, scene_ref};
-use super::types::clustray_sky;
+use super::types::{clustray_caustics, clustray_sky};
 use crate::sky::{BackgroundSpec, EnvMapSpec, Sky, SkyError, SkySpec, SunSpec};
 use glam::Vec3;
 use std::ffi::CStr;
@@ -105,6 +105,71 @@ pub unsafe extern "C" fn clustray_scene_new_with_sky(
         let built = unsafe { sky_from(&*sky) }?;
         // SAFETY: `out_scene` passed `clear_out` above; the caller's contract.
         unsafe { hand_out(out_scene, s.with_sky(built)) };
+        Ok(())
+    })
+}
+
+/// The caustics mode of a C description: its zero fields are the defaults, anything else must
+/// be a valid value (checked by the one rule of [`crate::render::Caustics::validate`]).
+fn caustics_from(c: &clustray_caustics) -> Result<crate::render::Caustics, Error> {
+    use crate::render::{Caustics, PhotonParams};
+    let caustics =
+        match c.photons {
+            0 if c.photons_per_pass == 0 && c.photon_radius == 0.0 => Caustics::Paths,
+            0 => return Err(Error::invalid(
+                "caustics.photons_per_pass and caustics.photon_radius need caustics.photons = 1",
+            )),
+            1 => Caustics::Photons(PhotonParams {
+                per_pass: (c.photons_per_pass != 0).then_some(c.photons_per_pass),
+                radius: (c.photon_radius != 0.0).then_some(c.photon_radius),
+            }),
+            other => {
+                return Err(Error::invalid(format!(
+                    "caustics.photons = {other} must be 0 (path tracing) or 1 (photons)"
+                )))
+            }
+        };
+    caustics.validate().map_err(|e| {
+        let field = match e.setting {
+            "photons" => "caustics.photons_per_pass =",
+            _ => "caustics.photon_radius =",
+        };
+        Error::invalid(e.message_with(field))
+    })?;
+    Ok(caustics)
+}
+
+/// Makes a scene whose renders estimate the caustics layer as `caustics` says (photon maps
+/// traced through the same ordered ray streams as the camera paths, or path tracing alone).
+/// The new scene shares `scene`'s geometry, materials, camera, sky and acceleration structure
+/// and holds its own reference to them, so either may be released first. On success
+/// `*out_scene` holds a new reference; on failure it is set to NULL.
+///
+/// Errors: `NULL_ARGUMENT`, `INVALID_ARGUMENT` (not a live scene; `photons` not 0 or 1; a
+/// negative or non-finite radius; photon knobs without `photons = 1` — the message names the
+/// field).
+///
+/// # Safety
+/// `scene` is NULL or a live scene; `caustics` is NULL or readable; `out_scene` is NULL or
+/// points to writable storage for one pointer.
+#[no_mangle]
+pub unsafe extern "C" fn clustray_scene_new_with_caustics(
+    scene: *const clustray_scene,
+    caustics: *const clustray_caustics,
+    out_scene: *mut *mut clustray_scene,
+) -> clustray_error {
+    guard(|| {
+        // SAFETY: the caller's contract for `out_scene`.
+        unsafe { clear_out(out_scene, "out_scene") }?;
+        // SAFETY: the caller's contract.
+        let s = unsafe { scene_ref(scene, "scene") }?;
+        if caustics.is_null() {
+            return Err(Error::null("caustics"));
+        }
+        // SAFETY: non-NULL and readable by the caller's contract.
+        let mode = caustics_from(unsafe { &*caustics })?;
+        // SAFETY: `out_scene` passed `clear_out` above; the caller's contract.
+        unsafe { hand_out(out_scene, s.with_caustics(mode)) };
         Ok(())
     })
 }

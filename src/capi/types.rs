@@ -182,3 +182,19 @@ pub struct clustray_sky {
     /// Apparent diameter of the sun in degrees, in [0, 180); 0 (the default) is a delta light.
     pub sun_angle_deg: f32,
 }
+
+/// How renders of a scene made by `clustray_scene_new_with_caustics` estimate the caustics
+/// layer (`--caustics`, `--photons`, `--photon-radius` of the command line). All-zero is the
+/// default: path tracing alone.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct clustray_caustics {
+    /// 0: path tracing alone; 1: photons (a progressive photon map per sample of a pixel,
+    /// traced from the emissive triangles).
+    pub photons: u32,
+    /// Photons emitted per photon pass; 0 (the default): one per four pixels, at least 4096.
+    pub photons_per_pass: u32,
+    /// The first pass's lookup radius in scene units, positive and finite; 0 (the default):
+    /// 1/200 of the scene's bounding box diagonal.
+    pub photon_radius: f32,
+}

@@ -106,6 +106,8 @@ fn flag_of(setting: &str) -> &str {
         "spp" => "--spp",
         "max_depth" => "--max-depth",
         "max_paths" => "--max-paths",
+        "photons" => "--photons",
+        "photon_radius" => "--photon-radius",
         "cluster_angle" => "--cluster-angle",
         "cluster_cells" => "--cluster-cells",
         "embree_mode" => "--embree-mode",

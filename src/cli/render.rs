@@ -78,6 +78,19 @@ pub struct RenderArgs {
     /// bilinear (the full-resolution texels only, as without MIP-maps).
     #[arg(long, default_value = "trilinear", value_name = "FILTER")]
     pub texture_filter: clustray::render::TextureFilter,
+    /// How the caustics layer is estimated: paths (the path tracer alone) or photons (a
+    /// progressive photon map per sample of a pixel, traced from the emissive triangles
+    /// through the same ordered ray streams; the other layers stay path traced).
+    #[arg(long, default_value = "paths", value_name = "MODE")]
+    pub caustics: clustray::render::Caustics,
+    /// With --caustics photons: photons emitted per photon pass (one pass per sample of a
+    /// pixel; default one per four pixels, at least 4096).
+    #[arg(long, value_name = "N")]
+    pub photons: Option<u32>,
+    /// With --caustics photons: the first photon pass's lookup radius in scene units (it
+    /// shrinks pass by pass; default 1/200 of the scene's bounding box diagonal).
+    #[arg(long, value_name = "R")]
+    pub photon_radius: Option<f32>,
     /// Write the render's timings and counts as JSON to this file (render, load, build,
     /// ordering, tracing, shading seconds, rays, peak memory).
     #[arg(long)]
@@ -100,6 +113,22 @@ fn check_output(path: &Path, flag: &str) -> Result<(), CliError> {
         return Ok(()); // only rank 0 of an MPI job writes files
     }
     clustray::image_io::check_output_path(path).map_err(|e| CliError::usage(format!("{flag}: {e}")))
+}
+
+/// The caustics mode of `--caustics`, with `--photons` and `--photon-radius` (refused with
+/// `paths`, where they would do nothing).
+fn caustics_of(a: &RenderArgs) -> Result<clustray::render::Caustics, CliError> {
+    use clustray::render::{Caustics, PhotonParams};
+    match a.caustics {
+        Caustics::Paths if a.photons.is_some() || a.photon_radius.is_some() => Err(
+            CliError::usage("--photons and --photon-radius need --caustics photons".to_string()),
+        ),
+        Caustics::Paths => Ok(Caustics::Paths),
+        Caustics::Photons(_) => Ok(Caustics::Photons(PhotonParams {
+            per_pass: a.photons,
+            radius: a.photon_radius,
+        })),
+    }
 }
 
 /// Runs `clustray render`.
@@ -126,6 +155,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         max_paths: a.max_paths,
         shadow_clusters: !a.shadows_with_parent,
         texture_filter: a.texture_filter,
+        caustics: caustics_of(&a)?,
         ..RenderSettings::default()
     };
     settings.validate().map_err(CliError::setting)?;
@@ -346,6 +376,23 @@ fn stats_json(
             })
         })
         .collect();
+    let photons = stats.photons.as_ref().map(|p| {
+        let (po, pt, ps) = clustray::render::DepthStats::stage_sums(&p.depths);
+        serde_json::json!({
+            "passes": p.passes,
+            "per_pass": p.per_pass,
+            "rays": p.rays(),
+            "stored": p.deposits,
+            "bytes": p.bytes,
+            "radius_first": p.radius.0,
+            "radius_last": p.radius.1,
+            "ordering_s": po,
+            "tracing_s": pt,
+            "shading_s": ps,
+            "grid_s": p.build_s,
+            "seconds": p.seconds,
+        })
+    });
     let v = serde_json::json!({
         "scene": a.scene.display().to_string(),
         "triangles": scene.mesh.triangle_count(),
@@ -379,6 +426,8 @@ fn stats_json(
         "max_rss_bytes": peak_rss(),
         "huge_pages": clustray::huge_page_policy(),
         "depths": depths,
+        "caustics": s.caustics.as_str(),
+        "photons": photons,
         "auto_probe": stats.auto_probe.map(|p| serde_json::json!({
             "pixels": p.pixels,
             "generation_ns_per_ray": p.generation_ns_per_ray,
@@ -488,6 +537,24 @@ fn print_summary(
         sh * 1e3,
         stats.passes
     );
+    if let Some(p) = &stats.photons {
+        let (po, pt, ps) = clustray::render::DepthStats::stage_sums(&p.depths);
+        outln!(
+            "photons: {} pass(es) of {} photons, {} photon rays, {} stored ({:.1} MB), radius {:.4} -> {:.4}; {:.2} s (ordering {:.1} ms, tracing {:.1} ms, shading {:.1} ms, grids {:.1} ms)",
+            p.passes,
+            p.per_pass,
+            p.rays(),
+            p.deposits,
+            p.bytes as f64 / 1e6,
+            p.radius.0,
+            p.radius.1,
+            p.seconds,
+            po * 1e3,
+            pt * 1e3,
+            ps * 1e3,
+            p.build_s * 1e3
+        );
+    }
     if let Some(p) = &stats.auto_probe {
         outln!(
             "auto: measured {} pixels in pairs of passes spread over the image, generation order {:.1} ns/ray, clustered {:.1} ns/ray; rendered the rest {}",

@@ -76,12 +76,12 @@ pub(super) fn render_probed(
     pixels: std::ops::Range<usize>,
     probe: usize,
     control: &mut Control,
+    state: &mut PassState,
 ) -> Result<(Vec<PixelSum>, RenderStats), Error> {
     let start = Instant::now();
     let total = pixels.len().max(1) as f64;
-    // One pass state for every clustered part, as one clustered render has: its pages are
-    // paid for once, not once per measured pass.
-    let mut state = PassState::default();
+    // One pass state for every part, as one clustered render has: its pages (and photon
+    // maps) are paid for once, not once per measured pass.
     let mut sums = vec![PixelSum::default(); pixels.len()];
     let mut stats = RenderStats::default();
     let mut done = 0usize;
@@ -103,7 +103,7 @@ pub(super) fn render_probed(
             order,
             ..settings.clone()
         };
-        let (s, st) = render_range(scene, backend, &with, range.clone(), &mut sub, &mut state)?;
+        let (s, st) = render_range(scene, backend, &with, range.clone(), &mut sub, state)?;
         let at = range.start - pixels.start;
         sums[at..at + s.len()].copy_from_slice(&s);
         done += range.len();

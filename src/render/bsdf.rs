@@ -193,6 +193,33 @@ pub fn sample_vertex(
     )
 }
 
+/// A unit direction around `n` drawn with density `cos / pi` from two uniform numbers.
+#[inline]
+pub fn cosine_direction(n: Vec3, u1: f32, u2: f32) -> Vec3 {
+    to_world(n, cosine_hemisphere(u1, u2))
+}
+
+/// [`sample_vertex`] for a photon, which carries flux, not radiance, from the light: `wo`
+/// points back to where the photon came from and `wi` is where it goes. The only asymmetric
+/// event here is refraction, whose `(n_i / n_t)^2` compression of radiance flux does not
+/// undergo; it is taken back out.
+#[inline]
+pub fn sample_photon(
+    m: &Material,
+    wo: Vec3,
+    n: Vec3,
+    ng: Vec3,
+    outside: bool,
+    u: &VertexSamples,
+) -> Option<BsdfSample> {
+    let mut bs = sample_vertex(m, wo, n, ng, outside, u)?;
+    if m.kind == MaterialKind::Dielectric && bs.wi.dot(ng) < 0.0 {
+        let eta = if outside { 1.0 / m.ior } else { m.ior };
+        bs.value /= eta * eta;
+    }
+    Some(bs)
+}
+
 /// The continuation ray from hit point `p` along `wi`, its origin offset off the surface (of
 /// geometric normal `ng`) on the side `wi` leaves by.
 pub fn continuation_ray(p: Vec3, ng: Vec3, wi: Vec3, id: u32) -> Ray {

@@ -66,6 +66,13 @@ pub fn render(
     Ok((film, stats))
 }
 
+/// What a caller that renders an image in several ranges (an MPI rank's work units) keeps
+/// between [`render_pixels_in`] calls: the pass buffers, whose fresh pages are then paid for
+/// once, and the photon maps (`--caustics photons`), which every range of the image reads and
+/// which are traced once.
+#[derive(Default)]
+pub struct RangeState(PassState);
+
 /// Renders the pixels with tile-order ordinals `pixels` (see [`TileOrder`]; all samples of
 /// each) and returns their sums in that order, for callers that share an image out (nodes of a
 /// cluster): the sums of every pixel are the same bits whichever range it is rendered in, so
@@ -81,6 +88,20 @@ pub fn render_pixels(
     pixels: std::ops::Range<usize>,
     control: &mut Control,
 ) -> Result<(Vec<PixelSum>, RenderStats), Error> {
+    let mut state = RangeState::default();
+    render_pixels_in(scene, backend, settings, pixels, control, &mut state)
+}
+
+/// [`render_pixels`] reusing `state` from earlier ranges of the same image (same scene and
+/// settings; another scene or settings only makes it rebuild what it holds).
+pub fn render_pixels_in(
+    scene: &crate::scene::Scene,
+    backend: &dyn Backend,
+    settings: &RenderSettings,
+    pixels: std::ops::Range<usize>,
+    control: &mut Control,
+    state: &mut RangeState,
+) -> Result<(Vec<PixelSum>, RenderStats), Error> {
     settings.validate()?;
     if settings.order == Order::Auto && pixels.start <= pixels.end {
         let per_pass = settings.paths_per_pass()?;
@@ -91,17 +112,18 @@ pub fn render_pixels(
             per_pass,
         );
         if let Some(probe) = probe {
-            return super::auto::render_probed(scene, backend, settings, pixels, probe, control);
+            return super::auto::render_probed(
+                scene,
+                backend,
+                settings,
+                pixels,
+                probe,
+                control,
+                &mut state.0,
+            );
         }
     }
-    render_range(
-        scene,
-        backend,
-        settings,
-        pixels,
-        control,
-        &mut PassState::default(),
-    )
+    render_range(scene, backend, settings, pixels, control, &mut state.0)
 }
 
 /// [`render_pixels`] with `auto` resolved by the static rule ([`Order::resolve`]); passes
@@ -165,7 +187,7 @@ pub(super) fn render_range(
     let mut sums = vec![PixelSum::default(); pixels.len()];
     let bounds = scene.mesh.bounds();
     let camera_unit = camera_unit(spp, per_pass);
-    let shared = Shared {
+    let mut shared = Shared {
         camera_unit,
         scene,
         lights: &lights,
@@ -175,7 +197,19 @@ pub(super) fn render_range(
         bounds: &bounds,
         tiles,
         seed_key: seed_key(s.seed),
+        photons: None,
     };
+    // Photon maps first (cached in `st` for the other ranges of the same render).
+    let mut cache = st.photons.take();
+    if let super::Caustics::Photons(params) = &s.caustics {
+        shared.photon_maps(params, &mut cache, st, per_pass as usize)?;
+    }
+    if let Some((_, maps)) = cache.as_ref() {
+        if matches!(s.caustics, super::Caustics::Photons(_)) {
+            stats.photons = Some(maps.stats.clone());
+            shared.photons = Some(maps);
+        }
+    }
     let mut film_s = 0.0;
     if s.order == Order::Generation && per_pass >= spp {
         // Pixel order: batches of whole pixels, each running its depth loop in one task while
@@ -278,6 +312,8 @@ pub(super) fn render_range(
     }
     stats.film_s = film_s;
     stats.seconds = start.elapsed().as_secs_f64();
+    drop(shared);
+    st.photons = cache;
     Ok((sums, stats))
 }
 

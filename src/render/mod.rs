@@ -14,6 +14,8 @@ pub mod frame;
 pub mod light;
 pub mod microfacet;
 pub mod offset;
+pub mod photon;
+pub mod photon_map;
 pub mod sampler;
 pub mod settings;
 pub mod shade;
@@ -22,6 +24,9 @@ pub mod wavefront;
 
 pub use film::{Film, Layer};
 pub use footprint::{Footprint, TextureFilter};
-pub use frame::{film_from_pixel_sums, render, render_pixels, Control, PixelSum};
+pub use frame::{
+    film_from_pixel_sums, render, render_pixels, render_pixels_in, Control, PixelSum, RangeState,
+};
+pub use photon::{Caustics, PhotonParams, PhotonStats};
 pub use settings::{check_threads, DepthStats, RenderSettings, RenderStats, MAX_THREADS};
 pub use tiles::TileOrder;

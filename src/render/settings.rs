@@ -53,6 +53,8 @@ pub struct RenderSettings {
     pub sky: Option<crate::sky::Sky>,
     /// How texture lookups are filtered (MIP-mapped by default).
     pub texture_filter: super::TextureFilter,
+    /// How the caustic layer is estimated (path tracing by default, or photon maps).
+    pub caustics: super::photon::Caustics,
 }
 
 impl Default for RenderSettings {
@@ -71,6 +73,7 @@ impl Default for RenderSettings {
             camera: None,
             sky: None,
             texture_filter: super::TextureFilter::Trilinear,
+            caustics: super::photon::Caustics::Paths,
         }
     }
 }
@@ -104,6 +107,7 @@ impl RenderSettings {
                 "must be between 1 and 2^32 - 1",
             ));
         }
+        self.caustics.validate()?;
         self.cluster.validate()
     }
 
@@ -181,7 +185,14 @@ pub struct DepthStats {
 }
 
 impl DepthStats {
-    fn add(&mut self, o: &DepthStats) {
+    /// Seconds spent (ordering, tracing, shading), summed over `depths`.
+    pub fn stage_sums(depths: &[DepthStats]) -> (f64, f64, f64) {
+        depths.iter().fold((0.0, 0.0, 0.0), |a, d| {
+            (a.0 + d.order_s, a.1 + d.trace_s, a.2 + d.shade_s)
+        })
+    }
+
+    pub(super) fn add(&mut self, o: &DepthStats) {
         self.rays += o.rays;
         self.shadow_rays += o.shadow_rays;
         self.clusters += o.clusters;
@@ -213,6 +224,9 @@ pub struct RenderStats {
     /// What `auto` measured before choosing it, when the render was large enough to measure
     /// ([`super::auto`]).
     pub auto_probe: Option<super::auto::AutoProbe>,
+    /// The photon passes (`--caustics photons`), once per render however many ranges it
+    /// renders in.
+    pub photons: Option<super::photon::PhotonStats>,
 }
 
 impl RenderStats {
@@ -223,9 +237,7 @@ impl RenderStats {
 
     /// Seconds spent (ordering, tracing, shading), summed over depths.
     pub fn stage_seconds(&self) -> (f64, f64, f64) {
-        self.depths.iter().fold((0.0, 0.0, 0.0), |a, d| {
-            (a.0 + d.order_s, a.1 + d.trace_s, a.2 + d.shade_s)
-        })
+        DepthStats::stage_sums(&self.depths)
     }
 
     /// Adds a depth's counters to depth `depth` (growing the list as needed).
@@ -245,5 +257,8 @@ impl RenderStats {
         self.passes += o.passes;
         self.seconds += o.seconds;
         self.film_s += o.film_s;
+        if self.photons.is_none() {
+            self.photons.clone_from(&o.photons);
+        }
     }
 }

@@ -186,6 +186,37 @@ pub const V1_SPECULAR: u32 = 1;
 /// `PathRay::flags`: a vertex after the first was specular.
 pub const SPECULAR_AFTER_V1: u32 = 2;
 
+/// `PathRay::flags` bits 2-3: where the path stands against the caustic photon maps
+/// (`--caustics photons`), which estimate the light reaching the path's first non-specular
+/// vertex (its *gather vertex*) through one or more specular vertices from an emitter. Only
+/// specular vertices so far (the next non-specular one gathers).
+pub const CHAIN_BEFORE_GATHER: u32 = 0;
+/// The ray leaves the gather vertex.
+pub const CHAIN_LEFT_GATHER: u32 = 1;
+/// Only specular vertices since the gather vertex, at least one: emission found now is what
+/// the photons carried, and is not added again.
+pub const CHAIN_CAUSTIC: u32 = 2;
+/// A non-specular vertex after the gather vertex: nothing of the photons' any more.
+pub const CHAIN_OTHER: u32 = 3;
+const CHAIN_SHIFT: u32 = 2;
+
+/// The chain state (`CHAIN_*`) of a path's flags.
+#[inline]
+pub fn chain_state(flags: u32) -> u32 {
+    (flags >> CHAIN_SHIFT) & 3
+}
+
+/// The chain state after a vertex whose scattering was `specular`.
+#[inline]
+fn next_chain(state: u32, specular: bool) -> u32 {
+    match (state, specular) {
+        (CHAIN_BEFORE_GATHER, true) => CHAIN_BEFORE_GATHER,
+        (CHAIN_BEFORE_GATHER, false) => CHAIN_LEFT_GATHER,
+        (CHAIN_LEFT_GATHER | CHAIN_CAUSTIC, true) => CHAIN_CAUSTIC,
+        _ => CHAIN_OTHER,
+    }
+}
+
 /// A continuation ray and the state of its path.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -295,6 +326,9 @@ pub struct ShadeCtx<'a> {
     pub max_depth: u32,
     /// Russian roulette starts here.
     pub rr_depth: u32,
+    /// The caustic photon maps, one per sample of a pixel (`--caustics photons`); `None`:
+    /// caustics by path tracing alone.
+    pub photons: Option<&'a super::photon::PhotonMaps>,
 }
 
 impl ShadeCtx<'_> {
@@ -358,8 +392,11 @@ pub fn shade(
         }
         m => m,
     };
-    // Emission, one-sided along the winding normal.
-    if h.outside && mat.emission.max_element() > 0.0 {
+    // Emission, one-sided along the winding normal; not what the photon maps already carry.
+    let chain = chain_state(st.flags);
+    let photons = cx.photons;
+    let carried = photons.is_some() && chain == CHAIN_CAUSTIC && depth > 0;
+    if h.outside && mat.emission.max_element() > 0.0 && !carried {
         let w = if depth == 0 || st.prev_pdf == 0.0 {
             1.0
         } else {
@@ -377,6 +414,23 @@ pub fn shade(
     let k = depth + 1;
     if k > cx.max_depth {
         return (None, None);
+    }
+    // The gather vertex reads its caustic light from the photon map of its sample: paths of
+    // at most `max_depth - k` specular bounces after it, as path tracing would have found.
+    if let (Some(maps), CHAIN_BEFORE_GATHER, false) = (photons, chain, mat.is_specular()) {
+        let map = maps.for_sample(cx.first + st.path as u64, cx.spp);
+        let l = map.estimate(h.p, h.ng, cx.max_depth - k, |wi| {
+            let cos = wi.dot(h.ns);
+            if cos > 0.0 {
+                bsdf::eval(mat, h.wo, wi, h.ns).0 / cos
+            } else {
+                Vec3::ZERO
+            }
+        });
+        if l.max_element() > 0.0 {
+            let layer = Layer::classify(k + 1, st.flags & V1_SPECULAR != 0, true);
+            cx.accum.add(st.path, layer, tp * l);
+        }
     }
     let u = cx.rng(st.path).vertex(k);
     // Next-event estimation towards an emitter (non-delta materials only).
@@ -407,7 +461,7 @@ pub fn shade(
     if !(throughput.max_element() > 0.0) || !throughput.is_finite() {
         return (None, shadow);
     }
-    let flags = if depth == 0 {
+    let layers = if depth == 0 {
         if bs.specular {
             V1_SPECULAR
         } else {
@@ -418,6 +472,8 @@ pub fn shade(
     } else {
         st.flags
     };
+    let flags = (layers & (V1_SPECULAR | SPECULAR_AFTER_V1))
+        | next_chain(chain, bs.specular) << CHAIN_SHIFT;
     let ray = bsdf::continuation_ray(h.p, h.ng, bs.wi, 0);
     (
         Some(PathRay {

@@ -60,17 +60,59 @@ pub(super) struct Shared<'a> {
     /// Samples per camera-ray stream; streams start at its multiples in the render's sample
     /// numbers, so every order and range traces the same camera streams.
     pub(super) camera_unit: u64,
+    /// The caustic photon maps camera paths read (`--caustics photons`).
+    pub(super) photons: Option<&'a super::photon::PhotonMaps>,
 }
 
-/// One pass's buffers and sample accumulators, reused from pass to pass.
+/// One pass's buffers and sample accumulators, reused from pass to pass, and the render's
+/// photon maps, reused by each of its ranges.
 #[derive(Default)]
 pub(super) struct PassState {
     buf: PassBuffers,
     pub(super) accum: PathAccum,
+    pub(super) photons: Option<(super::photon::MapsKey, super::photon::PhotonMaps)>,
 }
 
 /// Called after every depth of a pass with the depth, its counters and the paths still live.
 pub(super) type AfterDepth<'a> = dyn FnMut(usize, &DepthStats, usize) -> Result<(), Error> + 'a;
+
+/// What the shading stage does with each traced ray of a stream: the camera paths' [`shade`],
+/// or a photon's deposit and bounce ([`super::photon`]). Both run through the same depth loop
+/// (order, trace cluster by cluster, shade, store the spawned rays with their keys).
+pub(super) trait Vertex: Sync {
+    /// What a cluster task collects besides the rays it spawns (photon deposits); `()` for
+    /// camera paths.
+    type Out: Default + Send;
+    /// Shades one traced ray whose hit is vertex `depth + 1` (`hit` `None` for a miss) and
+    /// returns the continuation and shadow rays it spawns, untraced.
+    fn shade(
+        &self,
+        st: &PathRay,
+        hit: Option<&SurfaceHit>,
+        depth: u32,
+        out: &mut Self::Out,
+    ) -> (Option<PathRay>, Option<ShadowRay>);
+}
+
+/// Camera paths: [`shade`] with the pass's [`ShadeCtx`].
+struct CameraPaths<'a>(&'a ShadeCtx<'a>);
+
+impl Vertex for CameraPaths<'_> {
+    type Out = ();
+    #[inline]
+    fn shade(
+        &self,
+        st: &PathRay,
+        hit: Option<&SurfaceHit>,
+        depth: u32,
+        _: &mut (),
+    ) -> (Option<PathRay>, Option<ShadowRay>) {
+        shade(self.0, st, hit, depth)
+    }
+}
+
+/// Stored rays a stream starts from, written in chunks of this many (one region each).
+const EMIT_CHUNK: usize = 4096;
 
 impl Shared<'_> {
     /// Runs samples `first..last` through every depth.
@@ -98,6 +140,7 @@ impl Shared<'_> {
             seed_key: self.seed_key,
             max_depth: s.max_depth,
             rr_depth: s.rr_depth,
+            photons: self.photons,
         };
         let pass = PassCtx {
             min_tasks: if batch { usize::MAX } else { 1 },
@@ -110,13 +153,96 @@ impl Shared<'_> {
         };
         let mut depth = 0u32;
         let mut live = n;
+        let paths = CameraPaths(&cx);
         while live > 0 {
-            let ds = pass.depth(&mut st.buf, depth, n);
+            let (ds, _) = pass.depth(&mut st.buf, depth, n, &paths);
             live = st.buf.live();
             after(depth as usize, &ds, live)?;
             depth += 1;
         }
         Ok(())
+    }
+
+    /// Runs a stream of `n` rays that start on surfaces rather than at the camera (photons
+    /// leaving emitters) through every depth from 1, shaded by `v`: `emit(i)` makes ray `i`
+    /// (or none). The rays are stored, keyed and ordered like any continuation rays. Returns
+    /// each depth's counters (index 0 = the emitted rays) and what the tasks collected.
+    pub(super) fn run_emitted<V: Vertex>(
+        &self,
+        st: &mut PassState,
+        cx: &ShadeCtx,
+        n: usize,
+        emit: impl Fn(u32) -> Option<PathRay> + Sync,
+        v: &V,
+    ) -> (Vec<DepthStats>, Vec<V::Out>) {
+        let s = self.settings;
+        let buf = &mut st.buf;
+        buf.reset(n, s.order, s.own_shadow_clusters());
+        let kb = KeyBuilder::new(&s.cluster, self.bounds, n);
+        let clustered = s.order == Order::Clustered;
+        let t0 = Instant::now();
+        let emit_chunk = |c: usize, rays: &mut [PathRay]| {
+            let mut k = 0;
+            for i in 0..rays.len() {
+                if let Some(r) = emit((c * EMIT_CHUNK + i) as u32) {
+                    rays[k] = r;
+                    k += 1;
+                }
+            }
+            k
+        };
+        let born = &mut buf.born[..n];
+        let counts: Vec<u32> = if clustered {
+            let keys = &mut buf.keys[..n];
+            (
+                born.par_chunks_mut(EMIT_CHUNK),
+                keys.par_chunks_mut(EMIT_CHUNK),
+            )
+                .into_par_iter()
+                .enumerate()
+                .map(|(c, (rays, keys))| {
+                    let k = emit_chunk(c, rays);
+                    kb.keys_into(&rays[..k], &mut keys[..k], |r: &PathRay| (r.org, r.dir));
+                    k as u32
+                })
+                .collect()
+        } else {
+            born.par_chunks_mut(EMIT_CHUNK)
+                .enumerate()
+                .map(|(c, rays)| emit_chunk(c, rays) as u32)
+                .collect()
+        };
+        buf.key_bits = kb.key_bits();
+        buf.regions.clear();
+        buf.regions
+            .extend(counts.iter().enumerate().map(|(c, &len)| Cluster {
+                start: (c * EMIT_CHUNK) as u32,
+                len,
+            }));
+        let emitted = DepthStats {
+            rays: counts.iter().map(|&c| u64::from(c)).sum(),
+            shade_s: secs(t0, Instant::now()),
+            ..DepthStats::default()
+        };
+        let pass = PassCtx {
+            min_tasks: 1,
+            cx,
+            backend: self.backend,
+            settings: s,
+            camera: self.camera,
+            bounds: self.bounds,
+            camera_unit: self.camera_unit,
+        };
+        let mut depths = vec![emitted];
+        let mut outs = Vec::new();
+        let mut depth = 1;
+        while buf.live() > 0 {
+            let (ds, o) = pass.depth(buf, depth, n, v);
+            depths.push(ds);
+            outs.extend(o);
+            depth += 1;
+        }
+        (depths, outs)
     }
 }
 
@@ -192,12 +318,14 @@ impl TaskTimes {
     }
 }
 
-/// What one cluster task wrote: its continuation and shadow rays, and its times.
+/// What one cluster task wrote: its continuation and shadow rays, its times and what its
+/// vertices collected.
 #[derive(Clone, Copy, Debug, Default)]
-struct TaskOut {
+struct TaskOut<O> {
     next: u32,
     shadows: u32,
     times: TaskTimes,
+    out: O,
 }
 
 /// A cluster task's gather buffers, one set per worker thread, reused by every task.
@@ -267,7 +395,13 @@ impl PassCtx<'_> {
     /// Runs depth `depth` of a pass of `n` samples: orders the stored rays (none at depth 0),
     /// traces and shades them cluster by cluster, and traces and credits the shadow rays.
     /// Leaves the next depth's rays in `buf.born`.
-    fn depth(&self, buf: &mut PassBuffers, depth: u32, n: usize) -> DepthStats {
+    fn depth<V: Vertex>(
+        &self,
+        buf: &mut PassBuffers,
+        depth: u32,
+        n: usize,
+        v: &V,
+    ) -> (DepthStats, Vec<V::Out>) {
         let s = self.settings;
         let mut ds = DepthStats::default();
         let salt = (s.seed as u64) << 32 | depth as u64;
@@ -304,7 +438,7 @@ impl PassCtx<'_> {
         let clustered = s.order == Order::Clustered;
         let own_shadows = self.own_shadow_clusters();
         let t_stage = Instant::now();
-        let outs: Vec<TaskOut> = {
+        let mut outs: Vec<TaskOut<V::Out>> = {
             let order = &buf.order;
             let next = split_clusters(&mut buf.born, units);
             let next_keys = split_clusters(&mut buf.keys, units);
@@ -338,6 +472,7 @@ impl PassCtx<'_> {
                         trace_closest(self.backend, records, s.order, depth == 0);
                         let t2 = Instant::now();
                         let (mut nn, mut ns) = (0usize, 0usize);
+                        let mut out = V::Out::default();
                         task_shadows.clear();
                         SurfaceHit::batch(
                             self.cx.scene,
@@ -347,7 +482,7 @@ impl PassCtx<'_> {
                             hits,
                         );
                         for (st, hit) in states.iter().zip(hits.iter()) {
-                            let (cont, shadow) = shade(self.cx, st, hit.as_ref(), depth);
+                            let (cont, shadow) = v.shade(st, hit.as_ref(), depth, &mut out);
                             if let Some(r) = cont {
                                 next[nn] = r;
                                 nn += 1;
@@ -387,6 +522,7 @@ impl PassCtx<'_> {
                             next: nn as u32,
                             shadows: ns as u32,
                             times,
+                            out,
                         }
                     })
                 })
@@ -449,7 +585,11 @@ impl PassCtx<'_> {
             ds.trace_s += times.trace;
             ds.shade_s += times.shade;
         }
-        ds
+        let collected = outs
+            .iter_mut()
+            .map(|o| std::mem::take(&mut o.out))
+            .collect();
+        (ds, collected)
     }
 
     /// Traces one unit of shadow rays as one stream and credits the light of the unblocked

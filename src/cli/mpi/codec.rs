@@ -552,6 +552,10 @@ impl RankStats {
         for (i, d) in s.depths.iter().enumerate() {
             t.add_depth(i, d);
         }
+        // Every unit reads the same photon maps, traced by the first.
+        if t.photons.is_none() {
+            t.photons.clone_from(&s.photons);
+        }
     }
 
     /// As floats for sending (counters are exact up to 2^53): seven for the rank, then
@@ -622,8 +626,9 @@ impl RankStats {
             seconds: head[2],
             film_s: head[4],
             order: order_of(head[5] as u8).ok_or_else(bad)?,
-            // A rank's own `auto` measurement stays on the rank.
+            // A rank's own `auto` measurement and photon passes stay on the rank.
             auto_probe: None,
+            photons: None,
         };
         Ok(RankStats {
             units: head[0] as usize,
@@ -650,6 +655,10 @@ mod tests {
             seed: 9,
             shadow_clusters: false,
             texture_filter: clustray::render::TextureFilter::Bilinear,
+            caustics: clustray::render::Caustics::Photons(clustray::render::PhotonParams {
+                per_pass: Some(1234),
+                radius: None,
+            }),
             ..RenderSettings::default()
         };
         let mut scene = clustray::scene::load_obj(

@@ -24,7 +24,8 @@ use clap::Args;
 use clustray::backend::{Backend, BuildQuality};
 use clustray::cluster::{Order, AUTO_MIN_RAYS};
 use clustray::render::{
-    film_from_pixel_sums, render_pixels, Control, Film, PixelSum, RenderSettings, RenderStats,
+    film_from_pixel_sums, render_pixels_in, Control, Film, PixelSum, RangeState, RenderSettings,
+    RenderStats,
 };
 use clustray::scene::Scene;
 use clustray::sky::{BackgroundSpec, SkySpec};
@@ -307,8 +308,10 @@ fn render_unit(
     backend: &dyn Backend,
     pixels: std::ops::Range<usize>,
     control: &mut Control,
+    state: &mut RangeState,
 ) -> Result<(Vec<PixelSum>, RenderStats), CliError> {
-    render_pixels(scene, backend, &job.settings, pixels, control).map_err(CliError::from_lib)
+    render_pixels_in(scene, backend, &job.settings, pixels, control, state)
+        .map_err(CliError::from_lib)
 }
 
 /// A rank other than 0: renders the units it is given (or its static share), sends each
@@ -323,6 +326,7 @@ fn serve(job: &Job, scene: &Scene, backend: &dyn Backend) {
     let mut queue: VecDeque<usize> = VecDeque::new();
     let mut no_more = false;
     let mut fail = simulated_failure();
+    let mut state = RangeState::default();
     loop {
         let unit = match job.schedule {
             Schedule::Static => statics.next(),
@@ -346,9 +350,15 @@ fn serve(job: &Job, scene: &Scene, backend: &dyn Backend) {
             )));
         }
         let range = plan.range(u);
-        let (sums, stats) =
-            render_unit(job, scene, backend, range.clone(), &mut Control::default())
-                .unwrap_or_else(|e| abort(&e));
+        let (sums, stats) = render_unit(
+            job,
+            scene,
+            backend,
+            range.clone(),
+            &mut Control::default(),
+            &mut state,
+        )
+        .unwrap_or_else(|e| abort(&e));
         if let Some(e) = fail.take() {
             abort(&e);
         }
@@ -493,6 +503,7 @@ fn render_local(
     let mut out = Vec::new();
     let mut mine = RankStats::default();
     let mut fail = simulated_failure();
+    let mut state = RangeState::default();
     let cancel = control.cancel;
     loop {
         let unit = match sh.job.schedule {
@@ -511,7 +522,8 @@ fn render_local(
             progress: Some(&mut progress),
             cancel,
         };
-        let (sums, stats) = render_unit(sh.job, scene, backend, range, &mut unit_control)?;
+        let (sums, stats) =
+            render_unit(sh.job, scene, backend, range, &mut unit_control, &mut state)?;
         if let Some(e) = fail.take() {
             return Err(e);
         }

@@ -3,7 +3,7 @@
 
 use super::{Reader, Writer};
 use clustray::cluster::{ClusterParams, Order};
-use clustray::render::{RenderSettings, TextureFilter};
+use clustray::render::{Caustics, PhotonParams, RenderSettings, TextureFilter};
 use clustray::scene::CameraDesc;
 use clustray::sky::Sky;
 use glam::Vec3;
@@ -71,6 +71,7 @@ struct_field!(RenderSettings {
     camera,
     sky,
     texture_filter,
+    caustics,
 });
 struct_field!(ClusterParams {
     angle_deg,
@@ -154,6 +155,39 @@ impl Field for TextureFilter {
             0 => Ok(TextureFilter::Trilinear),
             1 => Ok(TextureFilter::Bilinear),
             c => Err(format!("bad texture filter code {c} from rank 0")),
+        }
+    }
+}
+
+/// One byte (0 paths, 1 photons); for photons the photon count and the radius, each a byte
+/// (1: the value follows, 0: the default) and the value.
+impl Field for Caustics {
+    fn put(&self, w: &mut Writer) {
+        match self {
+            Caustics::Paths => w.u8(0),
+            Caustics::Photons(p) => {
+                w.u8(1);
+                w.u8(u8::from(p.per_pass.is_some()));
+                p.per_pass.unwrap_or(0).put(w);
+                w.u8(u8::from(p.radius.is_some()));
+                p.radius.unwrap_or(0.0).put(w);
+            }
+        }
+    }
+    fn get(r: &mut Reader) -> Result<Caustics, String> {
+        match r.u8()? {
+            0 => Ok(Caustics::Paths),
+            1 => {
+                let has_count = r.u8()? != 0;
+                let count = u32::get(r)?;
+                let has_radius = r.u8()? != 0;
+                let radius = f32::get(r)?;
+                Ok(Caustics::Photons(PhotonParams {
+                    per_pass: has_count.then_some(count),
+                    radius: has_radius.then_some(radius),
+                }))
+            }
+            c => Err(format!("bad caustics code {c} from rank 0")),
         }
     }
 }
