@@ -169,7 +169,7 @@ typedef struct clustray_caustics {
     // Photons emitted per photon pass; 0 (the default): one per four pixels, at least 4096.
     uint32_t photons_per_pass;
     // The first pass's lookup radius in scene units, positive and finite; 0 (the default):
-    // 1/200 of the scene's bounding box diagonal.
+    // 1/64 of the scene's bounding box diagonal.
     float photon_radius;
 } clustray_caustics;
 

@@ -168,8 +168,8 @@ fn bad_parameters_exit_2_with_one_line_before_work() {
             "--photon-radius 0",
         ),
         (
-            vec!["--caustics", "photons", "--photon-radius", "-1"],
-            "--photon-radius",
+            vec!["--caustics", "photons", "--photon-radius=-1"],
+            "--photon-radius -1",
         ),
         (vec!["--photons", "1000"], "--caustics photons"),
         (vec!["--caustics", "beams"], "beams"),

@@ -195,6 +195,6 @@ pub struct clustray_caustics {
     /// Photons emitted per photon pass; 0 (the default): one per four pixels, at least 4096.
     pub photons_per_pass: u32,
     /// The first pass's lookup radius in scene units, positive and finite; 0 (the default):
-    /// 1/200 of the scene's bounding box diagonal.
+    /// 1/64 of the scene's bounding box diagonal.
     pub photon_radius: f32,
 }

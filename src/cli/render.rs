@@ -88,7 +88,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N")]
     pub photons: Option<u32>,
     /// With --caustics photons: the first photon pass's lookup radius in scene units (it
-    /// shrinks pass by pass; default 1/200 of the scene's bounding box diagonal).
+    /// shrinks pass by pass; default 1/64 of the scene's bounding box diagonal).
     #[arg(long, value_name = "R")]
     pub photon_radius: Option<f32>,
     /// Write the render's timings and counts as JSON to this file (render, load, build,

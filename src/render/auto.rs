@@ -199,6 +199,7 @@ mod tests {
             0..pixels,
             32,
             &mut control,
+            &mut PassState::default(),
         )
         .expect("measured render");
         let reference = RenderSettings {

@@ -312,7 +312,6 @@ pub(super) fn render_range(
     }
     stats.film_s = film_s;
     stats.seconds = start.elapsed().as_secs_f64();
-    drop(shared);
     st.photons = cache;
     Ok((sums, stats))
 }

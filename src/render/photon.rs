@@ -7,13 +7,14 @@
 //! exactly as camera paths' continuation rays are ([`super::wavefront::Shared::run_emitted`]).
 //! A photon bounces off mirrors and glass only; when it reaches a non-specular surface after
 //! at least one such bounce it is stored there ([`PhotonMap`]) and ends. Camera sample `j` of
-//! every pixel reads map `j` at its gather vertex (its first non-specular vertex) with radius
+//! every pixel reads map `j` at each of its gather vertices (every non-specular vertex, weighted
+//! by the path's throughput there, as Jensen's caustic photon map is used) with radius
 //! `r_j`, which shrinks as `r_j^2 = r_0^2 prod_{i=1..j} (i + a) / (i + 1)`, `a = 2/3`: each
 //! estimate is biased by its radius, and the pixel's mean over its samples converges as the
 //! radius and the photons per radius grow in the right proportion.
 //!
 //! The path tracer leaves out exactly the paths the photons carry (the emission its path
-//! finds through specular vertices only, after its gather vertex: [`super::shade`]'s chain
+//! finds through specular vertices only, after a gather vertex: [`super::shade`]'s chain
 //! state), so the four layers still add up to the beauty and the caustic layer converges to
 //! the one path tracing gives. The sky, the sun and punctual lights send no photons: their
 //! caustics stay path traced (a delta sun's or a point light's through glass are then missing
@@ -49,7 +50,7 @@ pub struct PhotonParams {
     /// Photons emitted per pass (one pass per sample of a pixel); `None`: one per four pixels,
     /// at least 4096.
     pub per_pass: Option<u32>,
-    /// The first pass's lookup radius in scene units; `None`: 1/200 of the scene's bounding
+    /// The first pass's lookup radius in scene units; `None`: 1/64 of the scene's bounding
     /// box diagonal.
     pub radius: Option<f32>,
 }
@@ -106,7 +107,7 @@ impl Caustics {
 const ALPHA: f32 = 2.0 / 3.0;
 
 /// The default first radius, as a fraction of the scene's bounding box diagonal.
-const AUTO_RADIUS: f32 = 1.0 / 200.0;
+const AUTO_RADIUS: f32 = 1.0 / 64.0;
 
 /// The lookup radius of pass `j` (from 0) after a first radius `r0`.
 pub fn pass_radius(r0: f32, j: u32) -> f32 {

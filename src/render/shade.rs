@@ -187,17 +187,15 @@ pub const V1_SPECULAR: u32 = 1;
 pub const SPECULAR_AFTER_V1: u32 = 2;
 
 /// `PathRay::flags` bits 2-3: where the path stands against the caustic photon maps
-/// (`--caustics photons`), which estimate the light reaching the path's first non-specular
-/// vertex (its *gather vertex*) through one or more specular vertices from an emitter. Only
-/// specular vertices so far (the next non-specular one gathers).
-pub const CHAIN_BEFORE_GATHER: u32 = 0;
-/// The ray leaves the gather vertex.
+/// (`--caustics photons`), which estimate, at every non-specular vertex (a *gather vertex*),
+/// the light reaching it from an emitter through one or more specular vertices. No
+/// non-specular vertex yet.
+pub const CHAIN_NO_GATHER: u32 = 0;
+/// The ray leaves a gather vertex.
 pub const CHAIN_LEFT_GATHER: u32 = 1;
-/// Only specular vertices since the gather vertex, at least one: emission found now is what
-/// the photons carried, and is not added again.
+/// Only specular vertices since the last gather vertex, at least one: emission found now is
+/// what the photons carried there, and is not added again.
 pub const CHAIN_CAUSTIC: u32 = 2;
-/// A non-specular vertex after the gather vertex: nothing of the photons' any more.
-pub const CHAIN_OTHER: u32 = 3;
 const CHAIN_SHIFT: u32 = 2;
 
 /// The chain state (`CHAIN_*`) of a path's flags.
@@ -210,10 +208,9 @@ pub fn chain_state(flags: u32) -> u32 {
 #[inline]
 fn next_chain(state: u32, specular: bool) -> u32 {
     match (state, specular) {
-        (CHAIN_BEFORE_GATHER, true) => CHAIN_BEFORE_GATHER,
-        (CHAIN_BEFORE_GATHER, false) => CHAIN_LEFT_GATHER,
-        (CHAIN_LEFT_GATHER | CHAIN_CAUSTIC, true) => CHAIN_CAUSTIC,
-        _ => CHAIN_OTHER,
+        (_, false) => CHAIN_LEFT_GATHER,
+        (CHAIN_NO_GATHER, true) => CHAIN_NO_GATHER,
+        (_, true) => CHAIN_CAUSTIC,
     }
 }
 
@@ -415,9 +412,9 @@ pub fn shade(
     if k > cx.max_depth {
         return (None, None);
     }
-    // The gather vertex reads its caustic light from the photon map of its sample: paths of
-    // at most `max_depth - k` specular bounces after it, as path tracing would have found.
-    if let (Some(maps), CHAIN_BEFORE_GATHER, false) = (photons, chain, mat.is_specular()) {
+    // A gather vertex reads its caustic light from the photon map of its sample: paths of at
+    // most `max_depth - k` specular bounces after it, as path tracing would have found.
+    if let (Some(maps), false) = (photons, mat.is_specular()) {
         let map = maps.for_sample(cx.first + st.path as u64, cx.spp);
         let l = map.estimate(h.p, h.ng, cx.max_depth - k, |wi| {
             let cos = wi.dot(h.ns);
