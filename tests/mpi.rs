@@ -301,6 +301,61 @@ fn two_and_three_ranks_write_the_one_process_files() {
     }
 }
 
+/// Photon caustics: every rank traces the same photon passes (deterministic), so 2 and 3
+/// ranks (dynamic units, one and two threads, the scene broadcast) write the one-process files
+/// byte for byte, and the photons do change the image.
+#[test]
+fn photon_caustics_are_byte_identical_across_ranks() {
+    let dir = tmpdir("mpi_photons");
+    let scene = common::unzip::shared_scene_dir("CornellBox")
+        .join("CornellBox-Sphere.obj")
+        .display()
+        .to_string();
+    let args = |tag: &str, extra: &[&str]| {
+        let mut a = strings(&[
+            "render", &scene, "--width", "40", "--height", "32", "--spp", "3", "--quiet",
+        ]);
+        a.extend([
+            "--out".into(),
+            dir.join(format!("{tag}.png")).display().to_string(),
+        ]);
+        a.extend([
+            "--exr".into(),
+            dir.join(format!("{tag}.exr")).display().to_string(),
+        ]);
+        a.extend(strings(extra));
+        a
+    };
+    let photons = [
+        "--caustics",
+        "photons",
+        "--photons",
+        "6000",
+        "--order",
+        "clustered",
+    ];
+    ok(&one(&args("one", &photons), &[]), "one process");
+    ok(
+        &one(&args("paths", &["--order", "clustered"]), &[]),
+        "one process, paths",
+    );
+    let base = files(&dir, "one");
+    assert!(files(&dir, "paths").1 != base.1, "photons change nothing");
+    for (np, extra) in [
+        (2, vec!["--unit-tiles", "1", "--threads", "1"]),
+        (3, vec!["--broadcast-scene", "--threads", "2"]),
+    ] {
+        let tag = format!("np{np}");
+        let mut flags = photons.to_vec();
+        flags.extend(extra.iter().copied());
+        let out = mpirun(np, &args(&tag, &flags), &[]);
+        ok(&out, &format!("mpirun -np {np} {flags:?}"));
+        let got = files(&dir, &tag);
+        assert!(got.0 == base.0, "{tag}: the PNG differs from one process's");
+        assert!(got.1 == base.1, "{tag}: the EXR differs from one process's");
+    }
+}
+
 /// The textured Cornell box (a colour map and an alpha-cut leaf) sent by rank 0 to ranks that
 /// do not read the files (`--broadcast-scene`), on both backends: the images, UVs and alpha
 /// mask reach every rank, so the files are the one-process files byte for byte.
