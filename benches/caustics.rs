@@ -11,7 +11,7 @@
 //! tracing's at the same time (path tracing's RMSE falls as t^-1/2; it is interpolated on
 //! log-log axes between its runs).
 //!
-//! **orders**: the photon passes of a render on a generated scene of 1M triangles whose
+//! **orders**: the photon passes of a render on a generated scene of 3M triangles (gen3m) whose
 //! objects are half glass, in generation, random and clustered order on both backends:
 //! photon-ray trace seconds and the whole photon pass, medians of three; the images'
 //! bits compared across orders.
@@ -193,7 +193,7 @@ fn converge(quick: bool) {
     }
 }
 
-/// The generated 1M-triangle room with every other object's material turned to glass.
+/// The generated room (gen3m: 3M triangles) with every other object's material turned to glass.
 fn glass_mix(triangles: usize) -> Scene {
     use clustray::scene::generate::{generate, write_scene, GenParams};
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("caustics-bench");
@@ -230,7 +230,7 @@ fn glass_mix(triangles: usize) -> Scene {
 }
 
 fn orders(quick: bool) {
-    let triangles = if quick { 100_000 } else { 1_000_000 };
+    let triangles = if quick { 100_000 } else { 3_000_000 };
     let scene = glass_mix(triangles);
     let (size, spp, per_pass) = if quick {
         (64, 2, 65_536)

@@ -253,6 +253,10 @@ typedef struct clustray_hit {
 // Next-event (shadow) rays of scattering vertex `depth` (1..=255): occlusion queries.
 #define CLUSTRAY_RAYS_SHADOW 3
 
+// Photon rays, segment `depth` (1..=255) of a photon's path from an emitter: closest-hit
+// queries.
+#define CLUSTRAY_RAYS_PHOTON 4
+
 // Embree 3 (the default).
 #define CLUSTRAY_BACKEND_EMBREE 0
 

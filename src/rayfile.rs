@@ -16,10 +16,11 @@
 //!
 //! A record is `f32 origin[3], f32 tnear, f32 direction[3], f32 tfar` (the layout of the C
 //! ABI's `clustray_ray`, so a C array of them is written as is), then, when announced, the
-//! label (`u8 kind` 0 = none, 1 = camera, 2 = bounce, 3 = shadow; `u8 depth`; `u16` 0) and
-//! `f32 prev_len`. A bounce ray of depth N continues a path after its Nth scattering event; a
-//! shadow ray of depth N is the next-event ray of the Nth scattering vertex; camera rays have
-//! depth 0. `prev_len` is the length (world units) of the path segment that ended where the ray
+//! label (`u8 kind` 0 = none, 1 = camera, 2 = bounce, 3 = shadow, 4 = photon; `u8 depth`;
+//! `u16` 0) and `f32 prev_len`. A bounce ray of depth N continues a path after its Nth
+//! scattering event; a shadow ray of depth N is the next-event ray of the Nth scattering
+//! vertex; camera rays have depth 0; a photon ray of depth N is the Nth segment of a photon's
+//! path (depth 1 leaves the emitter, depth N + 1 leaves its Nth bounce). `prev_len` is the length (world units) of the path segment that ended where the ray
 //! starts — the previous depth's hit distance — or NaN when unknown; the termination-point
 //! ordering uses it. The file holds exactly `32 + n * record` bytes.
 //!
@@ -32,9 +33,9 @@
 //! ```
 //!
 //! The first line is the magic; the second names the columns: the first eight always, then
-//! `label` and/or `prev_len` in that order. Labels are `camera`, `bounceN`, `shadowN` or empty;
-//! numbers are decimal (`inf` allowed for `tfar`, `nan` for an unknown `prev_len`). Lines
-//! starting with `#` and empty lines are skipped.
+//! `label` and/or `prev_len` in that order. Labels are `camera`, `bounceN`, `shadowN`, `photonN`
+//! or empty; numbers are decimal (`inf` allowed for `tfar`, `nan` for an unknown `prev_len`).
+//! Lines starting with `#` and empty lines are skipped.
 //!
 //! # Validity
 //! Every ray must have a finite origin, a finite non-zero direction, `0 <= tnear <= tfar` and
@@ -64,14 +65,14 @@ const RAY_BYTES: usize = 32;
 /// Why a ray label (a stream name or the binary `(kind, depth)` bytes) is not valid.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum LabelError {
-    /// A `bounceN`/`shadowN` name whose depth N is not a whole number from 1 to 255.
+    /// A `bounceN`/`shadowN`/`photonN` name whose depth N is not a whole number from 1 to 255.
     #[error("label '{label}': the depth must be a whole number from 1 to 255")]
     BadDepth {
         /// The name as given.
         label: String,
     },
-    /// A name that is none of `camera`, `bounceN`, `shadowN`, `rays` or empty.
-    #[error("label '{label}' is not camera, bounceN, shadowN or empty")]
+    /// A name that is none of `camera`, `bounceN`, `shadowN`, `photonN`, `rays` or empty.
+    #[error("label '{label}' is not camera, bounceN, shadowN, photonN or empty")]
     UnknownName {
         /// The name as given.
         label: String,
@@ -84,14 +85,14 @@ pub enum LabelError {
         /// The depth byte.
         depth: u8,
     },
-    /// Binary kind 2 (bounce) or 3 (shadow) with depth 0.
-    #[error("a bounce or shadow label needs a depth of at least 1")]
+    /// Binary kind 2 (bounce), 3 (shadow) or 4 (photon) with depth 0.
+    #[error("a bounce, shadow or photon label needs a depth of at least 1")]
     MissingDepth {
         /// The kind byte.
         kind: u8,
     },
-    /// A binary kind other than 0 to 3.
-    #[error("label kind {kind} is not 0 (none), 1 (camera), 2 (bounce) or 3 (shadow)")]
+    /// A binary kind other than 0 to 4.
+    #[error("label kind {kind} is not 0 (none), 1 (camera), 2 (bounce), 3 (shadow) or 4 (photon)")]
     UnknownKind {
         /// The kind byte.
         kind: u8,
@@ -123,16 +124,19 @@ pub enum RayLabel {
     Bounce(u8),
     /// The next-event (shadow) ray of scattering vertex N: an occlusion query.
     Shadow(u8),
+    /// Segment N (1-based) of a photon's path from an emitter: a closest-hit query.
+    Photon(u8),
 }
 
 impl RayLabel {
-    /// The stream name: `rays`, `camera`, `bounceN`, `shadowN`.
+    /// The stream name: `rays`, `camera`, `bounceN`, `shadowN`, `photonN`.
     pub fn name(self) -> String {
         match self {
             RayLabel::Unlabelled => "rays".to_string(),
             RayLabel::Camera => "camera".to_string(),
             RayLabel::Bounce(d) => format!("bounce{d}"),
             RayLabel::Shadow(d) => format!("shadow{d}"),
+            RayLabel::Photon(d) => format!("photon{d}"),
         }
     }
 
@@ -141,7 +145,8 @@ impl RayLabel {
         matches!(self, RayLabel::Shadow(_))
     }
 
-    /// Parses a stream name (`camera`, `bounce2`, `shadow1`; empty or `rays` = unlabelled).
+    /// Parses a stream name (`camera`, `bounce2`, `shadow1`, `photon3`; empty or `rays` =
+    /// unlabelled).
     pub fn parse(s: &str) -> Result<RayLabel, LabelError> {
         let depth = |rest: &str| -> Result<u8, LabelError> {
             match rest.parse::<u8>() {
@@ -156,6 +161,7 @@ impl RayLabel {
             "camera" => Ok(RayLabel::Camera),
             _ if s.starts_with("bounce") => Ok(RayLabel::Bounce(depth(&s[6..])?)),
             _ if s.starts_with("shadow") => Ok(RayLabel::Shadow(depth(&s[6..])?)),
+            _ if s.starts_with("photon") => Ok(RayLabel::Photon(depth(&s[6..])?)),
             _ => Err(LabelError::UnknownName {
                 label: s.to_string(),
             }),
@@ -169,6 +175,7 @@ impl RayLabel {
             RayLabel::Camera => (1, 0),
             RayLabel::Bounce(d) => (2, d),
             RayLabel::Shadow(d) => (3, d),
+            RayLabel::Photon(d) => (4, d),
         }
     }
 
@@ -179,19 +186,21 @@ impl RayLabel {
             (1, 0) => Ok(RayLabel::Camera),
             (2, d) if d >= 1 => Ok(RayLabel::Bounce(d)),
             (3, d) if d >= 1 => Ok(RayLabel::Shadow(d)),
+            (4, d) if d >= 1 => Ok(RayLabel::Photon(d)),
             (0 | 1, depth) => Err(LabelError::DepthNotZero { kind, depth }),
-            (2 | 3, _) => Err(LabelError::MissingDepth { kind }),
+            (2..=4, _) => Err(LabelError::MissingDepth { kind }),
             _ => Err(LabelError::UnknownKind { kind }),
         }
     }
 
-    /// Order of streams in a workload: camera, then per depth its bounce and shadow rays,
-    /// unlabelled rays last.
+    /// Order of streams in a workload: camera, then per depth its bounce, shadow and photon
+    /// rays, unlabelled rays last.
     pub fn stream_rank(self) -> (u16, u8) {
         match self {
             RayLabel::Camera => (0, 0),
             RayLabel::Bounce(d) => (d as u16, 0),
             RayLabel::Shadow(d) => (d as u16, 1),
+            RayLabel::Photon(d) => (d as u16, 2),
             RayLabel::Unlabelled => (u16::MAX, 0),
         }
     }

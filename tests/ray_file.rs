@@ -5,6 +5,7 @@
 
 #[path = "cli_support/mod.rs"]
 mod cli_support;
+mod common;
 
 use cli_support::{command as clustray, stdout_json};
 use clustray::capi::*;
@@ -15,6 +16,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell-box.obj");
+/// A bundled scene lit by the sky only.
+const SCENE_NO_EMITTER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/grazing-checker.obj");
 
 fn tmp(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ray_file");
@@ -95,6 +98,159 @@ fn a_dumped_workload_read_back_gives_the_same_figures() {
         assert!(f.columns.label && f.columns.prev_len);
         assert_eq!(f.rays.len() as u64, read["rays"].as_u64().unwrap());
     }
+}
+
+/// `bench --workload photons`: the streams are the photon rays of a `--caustics photons`
+/// render's first pass, depth by depth (as many as that render reports tracing), the first
+/// leaving the ceiling light downwards, later ones leaving a bounce off the spheres; dumped
+/// with `photonN` labels, read back to the same figures; bad combinations are refused.
+#[test]
+fn the_photon_workload_is_a_renders_photon_pass() {
+    let scene = common::unzip::shared_scene_dir("CornellBox").join("CornellBox-Sphere.obj");
+    let scene = scene.to_str().unwrap();
+    let file = tmp("photons.rays");
+    let bench = |extra: &[&str]| {
+        let out = clustray()
+            .args([
+                "bench",
+                scene,
+                "--reps",
+                "1",
+                "--threads",
+                "1",
+                "--json",
+                "-q",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        stdout_json(&out)
+    };
+    let made = bench(&[
+        "--workload",
+        "photons",
+        "--rays",
+        "20000",
+        "--max-depth",
+        "6",
+        "--dump-rays",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(made["workload"], "photons");
+    let streams = made["streams"].as_array().unwrap();
+    let names: Vec<&str> = streams
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert!(names.len() >= 3 && names.len() <= 6, "{names:?}");
+    for (d, n) in names.iter().enumerate() {
+        assert_eq!(*n, format!("photon{}", d + 1));
+    }
+    let count = |i: usize| streams[i]["rays"].as_u64().unwrap();
+    assert!(count(0) > 19_000 && count(0) <= 20_000, "{}", count(0));
+    assert!(count(1) > 100 && count(1) < count(0) / 2, "{}", count(1));
+
+    // The same rays as the render's first photon pass: its photon ray count, to the ray.
+    let json = tmp("photons.json");
+    let out = clustray()
+        .args([
+            "render",
+            scene,
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--spp",
+            "1",
+            "--max-depth",
+            "6",
+            "--caustics",
+            "photons",
+            "--photons",
+            "20000",
+            "-q",
+            "--out",
+        ])
+        .arg(tmp("photons.png"))
+        .arg("--stats-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stats: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(stats["photons"]["rays"], made["rays"]);
+
+    let f = rayfile::read(&file).unwrap();
+    assert_eq!(f.rays.len() as u64, made["rays"].as_u64().unwrap());
+    for r in &f.rays {
+        match r.label {
+            RayLabel::Photon(1) => {
+                // Emitted from the light quad (y = 1.58), downwards; no segment before it.
+                assert!((r.org[1] - 1.58).abs() < 1e-3, "{:?}", r.org);
+                assert!((-0.241..=0.231).contains(&r.org[0]), "{:?}", r.org);
+                assert!((-0.221..=0.161).contains(&r.org[2]), "{:?}", r.org);
+                assert!(r.dir[1] < 0.0 && r.prev_len.is_nan());
+            }
+            RayLabel::Photon(_) => {
+                // After a bounce off a sphere: below the light, a segment before it.
+                assert!(
+                    r.org[1] < 1.5 && r.prev_len > 0.0,
+                    "{:?} {}",
+                    r.org,
+                    r.prev_len
+                );
+            }
+            l => panic!("label {l:?} in a photon workload"),
+        }
+    }
+    let read = bench(&["--rays-file", file.to_str().unwrap()]);
+    assert_eq!(figures(&made), figures(&read));
+
+    for (args, says) in [
+        (vec!["--workload", "light"], "--workload light"),
+        (
+            vec!["--workload", "photons", "--render"],
+            "--workload photons",
+        ),
+        (
+            vec![
+                "--workload",
+                "photons",
+                "--rays-file",
+                file.to_str().unwrap(),
+            ],
+            "--workload photons",
+        ),
+    ] {
+        let out = clustray()
+            .args(["bench", scene, "-q"])
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    // A scene without emissive triangles sends no photons: an error naming the scene.
+    let out = clustray()
+        .args([
+            "bench",
+            SCENE_NO_EMITTER,
+            "-q",
+            "--workload",
+            "photons",
+            "--rays",
+            "1000",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no emissive triangle"), "{err}");
 }
 
 #[test]

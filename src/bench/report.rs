@@ -273,6 +273,11 @@ pub struct BenchReport {
     /// The ray file benchmarked (`--rays-file`), when the rays were not made from the scene.
     #[serde(default)]
     pub rays_file: Option<String>,
+    /// What the workload made from the scene is (`--workload`): `paths` (camera paths' bounce
+    /// and shadow rays) or `photons` (a photon pass's rays, streams `photonN`); absent with a
+    /// ray file and in reports written before photon workloads.
+    #[serde(default)]
+    pub workload: Option<String>,
     /// The orderings of the main table, in report order.
     #[serde(default)]
     pub orderings: Vec<String>,
@@ -347,7 +352,7 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "build: embree {:.2} s{}{}; workload {:.2} s; shadow rays to {}",
+            "build: embree {:.2} s{}{}; workload {:.2} s; {}",
             self.embree_build_s,
             self.embree_version
                 .as_deref()
@@ -363,13 +368,21 @@ impl BenchReport {
                 .unwrap_or_default(),
             self.workload_s,
             if self.emitter_shadows {
-                "emitters"
+                "shadow rays to emitters"
+            } else if self.workload.as_deref() == Some("photons") {
+                "no shadow rays (photon workload)"
             } else {
-                "the sun direction"
+                "shadow rays to the sun direction"
             }
         );
         if let Some(f) = &self.rays_file {
             let _ = writeln!(s, "rays from {f}");
+        }
+        if self.workload.as_deref() == Some("photons") {
+            let _ = writeln!(
+                s,
+                "workload: photons (the rays of a render's first photon pass, by depth)"
+            );
         }
         if let Some(h) = &self.hw_counters {
             let _ = writeln!(s, "hardware counters: {h}");

@@ -176,6 +176,35 @@ impl Workload {
         }
     }
 
+    /// The photon workload of `scene`: the photon rays of a render's first photon pass
+    /// ([`crate::render::photon_rays`], `photons` photons, depth `max_depth`), one closest-hit
+    /// stream per depth labelled `photon1`, `photon2`... (`photon1` leaves the emitters), each
+    /// with its `prev_len`. No streams when the scene has no emissive triangle.
+    pub fn photons(
+        scene: &Scene,
+        tracer: &dyn Backend,
+        photons: u32,
+        max_depth: u32,
+        seed: u32,
+    ) -> Workload {
+        let depths = crate::render::photon_rays(scene, tracer, seed, max_depth, photons);
+        let streams = depths
+            .into_iter()
+            .enumerate()
+            .map(|(d, (rays, prev_len))| Stream {
+                prev_len,
+                ..Stream::new(RayLabel::Photon((d + 1).min(255) as u8), rays)
+            })
+            .collect();
+        Workload {
+            width: 0,
+            height: 0,
+            camera_rays: 0,
+            emitter_shadows: false,
+            streams,
+        }
+    }
+
     /// The workload stored in a ray file: one stream per label (camera, then each depth's
     /// bounce and shadow rays, unlabelled rays last), each in file order. Shadow streams are
     /// occlusion queries, the others closest-hit queries.

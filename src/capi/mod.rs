@@ -47,7 +47,7 @@ pub use object::{
 };
 pub use record::{
     clustray_ray_kind, clustray_record_rays, CLUSTRAY_RAYS_BOUNCE, CLUSTRAY_RAYS_CAMERA,
-    CLUSTRAY_RAYS_SHADOW, CLUSTRAY_RAYS_UNLABELLED,
+    CLUSTRAY_RAYS_PHOTON, CLUSTRAY_RAYS_SHADOW, CLUSTRAY_RAYS_UNLABELLED,
 };
 pub use render::{clustray_render, clustray_render_options_init};
 pub use sky::{clustray_scene_new_with_caustics, clustray_scene_new_with_sky, clustray_sky_init};

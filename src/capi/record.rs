@@ -18,6 +18,9 @@ pub const CLUSTRAY_RAYS_CAMERA: clustray_ray_kind = 1;
 pub const CLUSTRAY_RAYS_BOUNCE: clustray_ray_kind = 2;
 /// Next-event (shadow) rays of scattering vertex `depth` (1..=255): occlusion queries.
 pub const CLUSTRAY_RAYS_SHADOW: clustray_ray_kind = 3;
+/// Photon rays, segment `depth` (1..=255) of a photon's path from an emitter: closest-hit
+/// queries.
+pub const CLUSTRAY_RAYS_PHOTON: clustray_ray_kind = 4;
 
 /// The label of a `(kind, depth)` pair from C.
 fn label_of(kind: clustray_ray_kind, depth: u32) -> Result<RayLabel, Error> {
@@ -27,15 +30,19 @@ fn label_of(kind: clustray_ray_kind, depth: u32) -> Result<RayLabel, Error> {
         (CLUSTRAY_RAYS_CAMERA, _) if depth == 0 => Ok(RayLabel::Camera),
         (CLUSTRAY_RAYS_BOUNCE, Some(d)) => Ok(RayLabel::Bounce(d)),
         (CLUSTRAY_RAYS_SHADOW, Some(d)) => Ok(RayLabel::Shadow(d)),
+        (CLUSTRAY_RAYS_PHOTON, Some(d)) => Ok(RayLabel::Photon(d)),
         (CLUSTRAY_RAYS_UNLABELLED | CLUSTRAY_RAYS_CAMERA, _) => Err(Error::invalid(format!(
             "depth {depth} with kind {kind}: unlabelled and camera rays have depth 0"
         ))),
-        (CLUSTRAY_RAYS_BOUNCE | CLUSTRAY_RAYS_SHADOW, _) => Err(Error::invalid(format!(
-            "depth {depth}: bounce and shadow rays need a depth from 1 to 255"
-        ))),
+        (CLUSTRAY_RAYS_BOUNCE | CLUSTRAY_RAYS_SHADOW | CLUSTRAY_RAYS_PHOTON, _) => {
+            Err(Error::invalid(format!(
+                "depth {depth}: bounce, shadow and photon rays need a depth from 1 to 255"
+            )))
+        }
         _ => Err(Error::invalid(format!(
             "kind {kind} is not a clustray_ray_kind (expected CLUSTRAY_RAYS_UNLABELLED = 0, \
-             CLUSTRAY_RAYS_CAMERA = 1, CLUSTRAY_RAYS_BOUNCE = 2 or CLUSTRAY_RAYS_SHADOW = 3)"
+             CLUSTRAY_RAYS_CAMERA = 1, CLUSTRAY_RAYS_BOUNCE = 2, CLUSTRAY_RAYS_SHADOW = 3 or \
+             CLUSTRAY_RAYS_PHOTON = 4)"
         ))),
     }
 }
@@ -137,7 +144,9 @@ mod tests {
         assert_eq!(label_of(1, 0), Ok(RayLabel::Camera));
         assert_eq!(label_of(2, 3), Ok(RayLabel::Bounce(3)));
         assert_eq!(label_of(3, 255), Ok(RayLabel::Shadow(255)));
-        for (k, d) in [(1, 1), (2, 0), (3, 256), (4, 1), (0, 2)] {
+        assert_eq!(label_of(4, 2), Ok(RayLabel::Photon(2)));
+        assert!(label_of(4, 0).is_err());
+        for (k, d) in [(1, 1), (2, 0), (3, 256), (5, 1), (0, 2)] {
             assert!(label_of(k, d).is_err(), "{k} {d}");
         }
     }

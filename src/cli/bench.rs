@@ -38,9 +38,16 @@ pub struct BenchArgs {
     /// the camera is taken in the scaled units.
     #[arg(long, default_value_t = 1.0)]
     pub scale: f32,
-    /// Upper bound on the stored secondary rays (the four streams together).
+    /// Upper bound on the stored secondary rays (the four streams together); with
+    /// `--workload photons`, the photons emitted.
     #[arg(long, default_value_t = 1_000_000)]
     pub rays: usize,
+    /// What rays to make from the scene: `paths` (camera paths' first two bounces and their
+    /// shadow rays: streams bounce1, shadow1, bounce2, shadow2) or `photons` (the photon rays
+    /// of a `--caustics photons` render's first pass, --rays photons, up to --max-depth - 1
+    /// specular bounces: streams photon1, photon2...; photons leave emissive triangles only).
+    #[arg(long, default_value = "paths")]
+    pub workload: String,
     /// Thread counts, comma-separated (default: all cores).
     #[arg(long, value_delimiter = ',')]
     pub threads: Vec<usize>,
@@ -151,7 +158,7 @@ pub struct BenchArgs {
     /// Samples per pixel of `--render`.
     #[arg(long, default_value_t = 4)]
     pub spp: u32,
-    /// Maximum scattering events of `--render`.
+    /// Maximum scattering events of `--render` and of `--workload photons`.
     #[arg(long, default_value_t = 4)]
     pub max_depth: u32,
     /// `--render`, clustered order: trace each cluster's shadow rays with it instead of
@@ -281,6 +288,33 @@ pub fn run_cli(a: BenchArgs) -> Result<(), CliError> {
         return Err(CliError::usage(
             "--rays-file and --dump-rays apply to the stored-ray benchmark, not --render",
         ));
+    }
+    let photons = match a.workload.as_str() {
+        "paths" => false,
+        "photons" => true,
+        w => {
+            return Err(CliError::usage(format!(
+                "--workload {w}: expected paths or photons"
+            )))
+        }
+    };
+    if photons && (a.render || a.rays_file.is_some()) {
+        return Err(CliError::usage(
+            "--workload photons makes the stored-ray benchmark's rays from the scene: not with --render or --rays-file",
+        ));
+    }
+    if photons && u32::try_from(a.rays).is_err() {
+        return Err(CliError::usage(format!(
+            "--rays {}: at most {} photons",
+            a.rays,
+            u32::MAX
+        )));
+    }
+    if photons && !(1..=255).contains(&a.max_depth) {
+        return Err(CliError::usage(format!(
+            "--max-depth {}: must be between 1 and 255",
+            a.max_depth
+        )));
     }
     super::render::parse_build_quality(a.build_quality.as_deref())?;
     if !a.ladder.is_empty() && a.plot.is_none() {
@@ -426,6 +460,27 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
             }
             w
         }
+        None if a.workload == "photons" => {
+            let w = Workload::photons(&scene, engines.embree(), a.rays as u32, a.max_depth, a.seed);
+            say(&format!(
+                "workload: {} photon rays from {} photons in {:.2} s ({})",
+                w.total_rays(),
+                a.rays,
+                t.elapsed().as_secs_f64(),
+                w.streams
+                    .iter()
+                    .map(|s| format!("{} {}", s.name, s.rays.len()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            if w.total_rays() == 0 {
+                return Err(CliError::failed(format!(
+                    "{}: no photons: the scene has no emissive triangle (photons leave emissive triangles only)",
+                    path.display()
+                )));
+            }
+            w
+        }
         None => {
             let w = Workload::build(
                 &scene,
@@ -485,6 +540,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
         workload_s,
         commit: git_commit(),
         rays_file: a.rays_file.as_ref().map(|f| f.display().to_string()),
+        workload: a.rays_file.is_none().then(|| a.workload.clone()),
         ..BenchReport::default()
     };
     let bounds = scene.mesh.bounds();

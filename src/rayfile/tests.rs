@@ -11,10 +11,11 @@ fn sample() -> Vec<StoredRay> {
                 tnear: 0.0,
                 dir: [0.3, -0.2 + 0.01 * f, 1.0],
                 tfar: if i % 3 == 0 { f32::INFINITY } else { 2.5 + f },
-                label: match i % 4 {
+                label: match i % 5 {
                     0 => RayLabel::Camera,
                     1 => RayLabel::Bounce(1 + (i % 7) as u8),
                     2 => RayLabel::Shadow(2),
+                    3 => RayLabel::Photon(1 + (i % 3) as u8),
                     _ => RayLabel::Unlabelled,
                 },
                 prev_len: if i % 5 == 0 { f32::NAN } else { 0.1 * f },
@@ -78,18 +79,24 @@ fn labels_parse_and_print_alike() {
         RayLabel::Bounce(1),
         RayLabel::Bounce(255),
         RayLabel::Shadow(3),
+        RayLabel::Photon(1),
+        RayLabel::Photon(6),
     ] {
         assert_eq!(RayLabel::parse(&l.name()), Ok(l));
         let (k, d) = l.to_bytes();
         assert_eq!(RayLabel::from_bytes(k, d), Ok(l));
     }
-    for bad in ["bounce0", "shadow", "bounce256"] {
+    for bad in ["bounce0", "shadow", "bounce256", "photon0", "photon"] {
         let e = RayLabel::parse(bad).unwrap_err();
         assert_eq!(e, LabelError::BadDepth { label: bad.into() });
     }
     assert_eq!(
         RayLabel::parse("primary").unwrap_err().to_string(),
-        "label 'primary' is not camera, bounceN, shadowN or empty"
+        "label 'primary' is not camera, bounceN, shadowN, photonN or empty"
+    );
+    assert_eq!(
+        RayLabel::from_bytes(4, 0),
+        Err(LabelError::MissingDepth { kind: 4 })
     );
     assert_eq!(
         RayLabel::from_bytes(2, 0),

@@ -27,6 +27,6 @@ pub use footprint::{Footprint, TextureFilter};
 pub use frame::{
     film_from_pixel_sums, render, render_pixels, render_pixels_in, Control, PixelSum, RangeState,
 };
-pub use photon::{Caustics, PhotonParams, PhotonStats};
+pub use photon::{photon_rays, Caustics, PhotonDepth, PhotonParams, PhotonStats};
 pub use settings::{check_threads, DepthStats, RenderSettings, RenderStats, MAX_THREADS};
 pub use tiles::TileOrder;

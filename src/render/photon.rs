@@ -27,8 +27,12 @@ use super::sampler::PathRng;
 use super::settings::DepthStats;
 use super::shade::{PathRay, ShadowRay, SurfaceHit};
 use super::wavefront::{PassState, Shared, Vertex};
+use crate::backend::{Backend, StreamKind};
 use crate::error::{Error, SettingError};
+use crate::ray::{Ray, RayHit};
+use crate::scene::Scene;
 use glam::Vec3;
+use rayon::prelude::*;
 use std::str::FromStr;
 use std::time::Instant;
 
@@ -183,7 +187,7 @@ pub(super) struct MapsKey {
 /// The photons' shading: store at a non-specular surface after a specular bounce, bounce off
 /// a specular one.
 struct PhotonVertex<'a> {
-    scene: &'a crate::scene::Scene,
+    scene: &'a Scene,
     key: u64,
     pass: u32,
     /// Number in the pass of the stream's first photon.
@@ -290,6 +294,79 @@ fn emit(
     Some((offset_origin(ls.point, ls.normal), dir, power))
 }
 
+/// The photons' random stream key of a render with seed `seed` (apart from the camera paths').
+fn photon_key(seed: u32) -> u64 {
+    super::sampler::seed_key(seed) ^ 0x9e6c_63d0_676a_9a99
+}
+
+/// One depth of [`photon_rays`]: the rays (`id` = the photon's number in the pass) and, per ray, the
+/// length of the segment that ended at its origin (NaN for emitted photons).
+pub type PhotonDepth = (Vec<Ray>, Vec<f32>);
+
+/// The photon rays a render with `seed` and `max_depth` traces in its first photon pass of
+/// `photons` photons (the same emission, bounces and roulette, bit for bit), depth by depth:
+/// element 0 leaves the emitters, element `d` leaves the photons' `d`th (specular) bounce.
+/// Traced with `tracer` in emission order, unordered; what `clustray bench --workload photons`
+/// stores (labels `photonN`) and then orders and times. Empty when the scene has no emissive
+/// triangle (the sky, the sun and punctual lights send no photons).
+pub fn photon_rays(
+    scene: &Scene,
+    tracer: &dyn Backend,
+    seed: u32,
+    max_depth: u32,
+    photons: u32,
+) -> Vec<PhotonDepth> {
+    let lights = super::light::Lights::new(scene, &scene.sky);
+    let key = photon_key(seed);
+    let v = PhotonVertex {
+        scene,
+        key,
+        pass: 0,
+        first: 0,
+        max_bounces: max_depth.saturating_sub(1),
+    };
+    let mut live: Vec<(PathRay, f32)> = (0..photons)
+        .into_par_iter()
+        .filter_map(|i| {
+            let (org, dir, power) = emit(&lights, key, 0, i, photons)?;
+            let st = PathRay {
+                org,
+                dir,
+                throughput: power,
+                prev_pdf: 0.0,
+                path: i,
+                flags: 0,
+            };
+            Some((st, f32::NAN))
+        })
+        .collect();
+    let mut depths = Vec::new();
+    let mut depth = 1;
+    while !live.is_empty() {
+        let rays: Vec<Ray> = live
+            .iter()
+            .map(|(st, _)| Ray::new(st.org, st.dir, 0.0, f32::INFINITY, st.path))
+            .collect();
+        let mut records: Vec<RayHit> = rays.iter().map(|&r| RayHit::new(r)).collect();
+        records
+            .par_chunks_mut(4096)
+            .for_each(|c| tracer.intersect(c, StreamKind::Unordered));
+        let next: Vec<(PathRay, f32)> = live
+            .par_iter()
+            .zip(records.par_iter())
+            .filter_map(|((st, _), rh)| {
+                let hit = SurfaceHit::new(scene, &super::Footprint::NONE, rh);
+                let (cont, _) = v.shade(st, hit.as_ref(), depth, &mut Vec::new());
+                cont.map(|c| (c, rh.ray.tfar * rh.ray.dir().length()))
+            })
+            .collect();
+        depths.push((rays, live.iter().map(|&(_, l)| l).collect()));
+        live = next;
+        depth += 1;
+    }
+    depths
+}
+
 impl Shared<'_> {
     /// Leaves the photon maps of this render (`params`) in `cache`: kept when it holds this
     /// render's, else traced and built, `paths_per_pass` photons at a time through `st`.
@@ -327,7 +404,7 @@ impl Shared<'_> {
             return Ok(());
         }
         let start = Instant::now();
-        let rng_key = super::sampler::seed_key(s.seed) ^ 0x9e6c_63d0_676a_9a99;
+        let rng_key = photon_key(s.seed);
         let dummy = super::accum::PathAccum::default();
         let cx = super::shade::ShadeCtx {
             scene: self.scene,
