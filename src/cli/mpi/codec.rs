@@ -774,6 +774,7 @@ mod tests {
             film_s: 0.01,
             order: Order::Generation,
             auto_probe: None,
+            photons: None,
         };
         a.add(256, &s);
         a.add(128, &s);
