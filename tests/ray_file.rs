@@ -25,12 +25,17 @@ fn tmp(name: &str) -> PathBuf {
     d.join(name)
 }
 
-/// Runs `clustray bench` and returns its JSON report.
+/// Runs `clustray bench` on the bundled Cornell box and returns its JSON report.
 fn bench_json(extra: &[&str]) -> Value {
+    bench_json_of(SCENE, extra)
+}
+
+/// Runs `clustray bench SCENE` and returns its JSON report.
+fn bench_json_of(scene: &str, extra: &[&str]) -> Value {
     let out = clustray()
         .args([
             "bench",
-            SCENE,
+            scene,
             "--reps",
             "1",
             "--threads",
@@ -109,23 +114,7 @@ fn the_photon_workload_is_a_renders_photon_pass() {
     let scene = common::unzip::shared_scene_dir("CornellBox").join("CornellBox-Sphere.obj");
     let scene = scene.to_str().unwrap();
     let file = tmp("photons.rays");
-    let bench = |extra: &[&str]| {
-        let out = clustray()
-            .args([
-                "bench",
-                scene,
-                "--reps",
-                "1",
-                "--threads",
-                "1",
-                "--json",
-                "-q",
-            ])
-            .args(extra)
-            .output()
-            .unwrap();
-        stdout_json(&out)
-    };
+    let bench = |extra: &[&str]| bench_json_of(scene, extra);
     let made = bench(&[
         "--workload",
         "photons",

@@ -270,6 +270,15 @@ impl Workload {
         (rays, columns)
     }
 
+    /// The streams and their sizes, `"photon1 1000, photon2 80"`.
+    pub fn stream_counts(&self) -> String {
+        self.streams
+            .iter()
+            .map(|s| format!("{} {}", s.name, s.rays.len()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// Total stored rays over all streams.
     pub fn total_rays(&self) -> usize {
         self.streams.iter().map(|s| s.rays.len()).sum()

@@ -449,11 +449,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
                 "workload: {} rays from {} ({})",
                 w.total_rays(),
                 f.display(),
-                w.streams
-                    .iter()
-                    .map(|s| format!("{} {}", s.name, s.rays.len()))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                w.stream_counts()
             ));
             if w.total_rays() == 0 {
                 return Err(CliError::failed(format!("{}: holds no rays", f.display())));
@@ -467,11 +463,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
                 w.total_rays(),
                 a.rays,
                 t.elapsed().as_secs_f64(),
-                w.streams
-                    .iter()
-                    .map(|s| format!("{} {}", s.name, s.rays.len()))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                w.stream_counts()
             ));
             if w.total_rays() == 0 {
                 return Err(CliError::failed(format!(

@@ -31,7 +31,6 @@ use crate::backend::{Backend, StreamKind};
 use crate::error::{Error, SettingError};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Scene;
-use glam::Vec3;
 use rayon::prelude::*;
 use std::str::FromStr;
 use std::time::Instant;
@@ -271,15 +270,16 @@ impl Vertex for PhotonVertex<'_> {
     }
 }
 
-/// Emitted photon number `photon` of pass `pass` (of `per_pass`), or `None` where the light
-/// sample is degenerate.
+/// Emitted photon number `photon` of pass `pass` (of `per_pass`), as the ray of stream index
+/// `path`, or `None` where the light sample is degenerate.
 fn emit(
     lights: &super::light::Lights,
     key: u64,
     pass: u32,
     photon: u32,
     per_pass: u32,
-) -> Option<(Vec3, Vec3, Vec3)> {
+    path: u32,
+) -> Option<PathRay> {
     let v = PathRng::new(key, u64::from(pass) << 32 | u64::from(photon)).vertex(0);
     let ls = lights.sample(v.light_pick, v.light_uv[0], v.light_uv[1])?;
     if !(ls.pdf_area > 0.0) {
@@ -291,7 +291,14 @@ fn emit(
     if !(power.max_element() > 0.0) || !power.is_finite() {
         return None;
     }
-    Some((offset_origin(ls.point, ls.normal), dir, power))
+    Some(PathRay {
+        org: offset_origin(ls.point, ls.normal),
+        dir,
+        throughput: power,
+        prev_pdf: 0.0,
+        path,
+        flags: 0,
+    })
 }
 
 /// The photons' random stream key of a render with seed `seed` (apart from the camera paths').
@@ -327,18 +334,7 @@ pub fn photon_rays(
     };
     let mut live: Vec<(PathRay, f32)> = (0..photons)
         .into_par_iter()
-        .filter_map(|i| {
-            let (org, dir, power) = emit(&lights, key, 0, i, photons)?;
-            let st = PathRay {
-                org,
-                dir,
-                throughput: power,
-                prev_pdf: 0.0,
-                path: i,
-                flags: 0,
-            };
-            Some((st, f32::NAN))
-        })
+        .filter_map(|i| Some((emit(&lights, key, 0, i, photons, i)?, f32::NAN)))
         .collect();
     let mut depths = Vec::new();
     let mut depth = 1;
@@ -444,17 +440,7 @@ impl Shared<'_> {
                     st,
                     &cx,
                     n as usize,
-                    |i| {
-                        let (org, dir, power) = emit(lights, rng_key, pass, first + i, per_pass)?;
-                        Some(PathRay {
-                            org,
-                            dir,
-                            throughput: power,
-                            prev_pdf: 0.0,
-                            path: i,
-                            flags: 0,
-                        })
-                    },
+                    |i| emit(lights, rng_key, pass, first + i, per_pass, i),
                     &v,
                 );
                 for (d, ds) in depths.iter().enumerate() {
