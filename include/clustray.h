@@ -164,7 +164,7 @@ typedef struct clustray_sky {
 // default: path tracing alone.
 typedef struct clustray_caustics {
     // 0: path tracing alone; 1: photons (a progressive photon map per sample of a pixel,
-    // traced from the emissive triangles).
+    // traced from the emissive triangles and the sky).
     uint32_t photons;
     // Photons emitted per photon pass; 0 (the default): one per four pixels, at least 4096.
     uint32_t photons_per_pass;

@@ -200,3 +200,61 @@ fn bad_photon_knobs_are_refused_with_their_names() {
         assert!(e.contains(name), "{name}: {e}");
     }
 }
+
+/// Photons leave the sky too: a sun of 10 degrees shines through the Cornell box's open
+/// front onto the glass sphere, and the caustic layer with photons (from the ceiling light
+/// and the sun, through the scene's disc) agrees with path tracing's, which finds the sun's
+/// disc through the glass. Without the sky's photons the sun's caustic would be missing
+/// (the path tracer leaves it out under `--caustics photons`): the check that the sun's share
+/// is large makes that failure visible.
+#[test]
+fn sky_photons_agree_with_path_traced_caustics_of_a_sun() {
+    use clustray::sky::{Background, Sky, Sun};
+    let scene = sphere_box();
+    let choice = BackendChoice::Embree(EmbreeMode::Auto);
+    let sun = Sun::new(Vec3::new(0.25, 0.45, 1.0), Vec3::splat(6.0), 10.0).expect("sun");
+    let sky = Some(Sky::new(Background::Constant(Vec3::ZERO), Some(sun)));
+    let lit = |s: RenderSettings| RenderSettings {
+        sky: sky.clone(),
+        ..s
+    };
+    let paths = run(&scene, choice, &lit(settings(32, 1024, Caustics::Paths)));
+    let unlit = run(&scene, choice, &settings(32, 256, Caustics::Paths));
+    let ph: Vec<Film> = (1..=3)
+        .map(|seed| {
+            let s = RenderSettings {
+                seed,
+                ..lit(settings(32, 64, photons(32768)))
+            };
+            run(&scene, choice, &s)
+        })
+        .collect();
+    let a = layer_mean(&paths, Layer::Caustics);
+    let a0 = layer_mean(&unlit, Layer::Caustics);
+    let b = ph
+        .iter()
+        .map(|f| layer_mean(f, Layer::Caustics))
+        .sum::<f64>()
+        / 3.0;
+    eprintln!("caustics: paths {a} (no sun {a0}), photons {b}");
+    assert!(
+        a > 1.5 * a0,
+        "the sun adds little caustic light: {a} vs {a0}"
+    );
+    assert!(
+        (b / a - 1.0).abs() < 0.1,
+        "caustics: paths {a}, photons {b}"
+    );
+    // Photons from outside the bounds (the sky's disc) keep every order's bits the same.
+    let films: Vec<Film> = [Order::Generation, Order::Random, Order::Clustered]
+        .into_iter()
+        .map(|order| {
+            let s = RenderSettings {
+                order,
+                ..lit(settings(16, 2, photons(8192)))
+            };
+            run(&scene, BackendChoice::Bvh(BvhMode::Cluster), &s)
+        })
+        .collect();
+    assert!(bits(&films[1]) == bits(&films[0]) && bits(&films[2]) == bits(&films[0]));
+}

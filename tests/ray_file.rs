@@ -16,8 +16,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell-box.obj");
-/// A bundled scene lit by the sky only.
-const SCENE_NO_EMITTER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/grazing-checker.obj");
 
 fn tmp(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ray_file");
@@ -224,11 +222,18 @@ fn the_photon_workload_is_a_renders_photon_pass() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(says), "{args:?}: {err}");
     }
-    // A scene without emissive triangles sends no photons: an error naming the scene.
+    // A scene without emissive triangles under a black sky sends no photons: an error naming
+    // the scene.
+    let dark = tmp("dark.obj");
+    std::fs::write(
+        &dark,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n",
+    )
+    .unwrap();
     let out = clustray()
         .args([
             "bench",
-            SCENE_NO_EMITTER,
+            dark.to_str().unwrap(),
             "-q",
             "--workload",
             "photons",
@@ -239,7 +244,10 @@ fn the_photon_workload_is_a_renders_photon_pass() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("no emissive triangle"), "{err}");
+    assert!(
+        err.contains("no emissive triangle and a black sky"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -179,7 +179,7 @@ impl Workload {
     /// The photon workload of `scene`: the photon rays of a render's first photon pass
     /// ([`crate::render::photon_rays`], `photons` photons, depth `max_depth`), one closest-hit
     /// stream per depth labelled `photon1`, `photon2`... (`photon1` leaves the emitters), each
-    /// with its `prev_len`. No streams when the scene has no emissive triangle.
+    /// with its `prev_len`. No streams when the scene has no emissive triangle and a black sky.
     pub fn photons(
         scene: &Scene,
         tracer: &dyn Backend,

@@ -190,7 +190,7 @@ pub struct clustray_sky {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct clustray_caustics {
     /// 0: path tracing alone; 1: photons (a progressive photon map per sample of a pixel,
-    /// traced from the emissive triangles).
+    /// traced from the emissive triangles and the sky).
     pub photons: u32,
     /// Photons emitted per photon pass; 0 (the default): one per four pixels, at least 4096.
     pub photons_per_pass: u32,

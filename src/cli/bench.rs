@@ -45,7 +45,8 @@ pub struct BenchArgs {
     /// What rays to make from the scene: `paths` (camera paths' first two bounces and their
     /// shadow rays: streams bounce1, shadow1, bounce2, shadow2) or `photons` (the photon rays
     /// of a `--caustics photons` render's first pass, --rays photons, up to --max-depth - 1
-    /// specular bounces: streams photon1, photon2...; photons leave emissive triangles only).
+    /// specular bounces: streams photon1, photon2...; photons leave emissive triangles and the
+    /// sky).
     #[arg(long, default_value = "paths")]
     pub workload: String,
     /// Thread counts, comma-separated (default: all cores).
@@ -467,7 +468,7 @@ fn bench_scene(a: &BenchArgs, path: &Path, cfg: &BenchConfig) -> Result<BenchRep
             ));
             if w.total_rays() == 0 {
                 return Err(CliError::failed(format!(
-                    "{}: no photons: the scene has no emissive triangle (photons leave emissive triangles only)",
+                    "{}: no photons: the scene has no emissive triangle and a black sky (photons leave emissive triangles and the sky)",
                     path.display()
                 )));
             }

@@ -79,8 +79,8 @@ pub struct RenderArgs {
     #[arg(long, default_value = "trilinear", value_name = "FILTER")]
     pub texture_filter: clustray::render::TextureFilter,
     /// How the caustics layer is estimated: paths (the path tracer alone) or photons (a
-    /// progressive photon map per sample of a pixel, traced from the emissive triangles
-    /// through the same ordered ray streams; the other layers stay path traced).
+    /// progressive photon map per sample of a pixel, traced from the emissive triangles and
+    /// the sky through the same ordered ray streams; the other layers stay path traced).
     #[arg(long, default_value = "paths", value_name = "MODE")]
     pub caustics: clustray::render::Caustics,
     /// With --caustics photons: photons emitted per photon pass (one pass per sample of a

@@ -52,6 +52,9 @@ pub struct Lights {
     p_punctual: f32,
     sky: crate::sky::Sky,
     p_sky: f32,
+    /// Flux the emissive triangles send out, `pi sum A max(L)` (the measure the alias table
+    /// picks them by).
+    triangle_power: f32,
 }
 
 /// Winding normal (unnormalised, length = 2 x area) of triangle `t`.
@@ -128,7 +131,19 @@ impl Lights {
             p_punctual,
             sky: sky.clone(),
             p_sky,
+            triangle_power: (std::f64::consts::PI * total) as f32,
         }
+    }
+
+    /// The sky these lights were made with (the scene's or a render's override).
+    pub fn sky(&self) -> &crate::sky::Sky {
+        &self.sky
+    }
+
+    /// Flux the emissive triangles send out, `pi sum A max(L)` over the triangles (0 without
+    /// any): what photon emission weighs them against the sky with.
+    pub fn triangle_power(&self) -> f32 {
+        self.triangle_power
     }
 
     /// True if the scene has no emissive triangle, no punctual light and a black sky.

@@ -2,7 +2,9 @@
 //! Knaus and Zwicker's probabilistic PPM, traced through the renderer's own ray streams.
 //!
 //! Before the camera paths, every sample index `j` of a pixel (`0..spp`) gets its own photon
-//! pass: photons leave the emissive triangles (picked by power, cosine-distributed), and each
+//! pass: photons leave the emissive triangles (picked by power, cosine-distributed) and the
+//! sky (a direction by the sky's own sampling, then a point on a disc as wide as the scene's
+//! bounding sphere, facing it: [`Sources`]), and each
 //! depth's photon rays are stored, keyed, ordered by `--order` and traced cluster by cluster
 //! exactly as camera paths' continuation rays are ([`super::wavefront::Shared::run_emitted`]).
 //! A photon bounces off mirrors and glass only; when it reaches a non-specular surface after
@@ -16,9 +18,10 @@
 //! The path tracer leaves out exactly the paths the photons carry (the emission its path
 //! finds through specular vertices only, after a gather vertex: [`super::shade`]'s chain
 //! state), so the four layers still add up to the beauty and the caustic layer converges to
-//! the one path tracing gives. The sky, the sun and punctual lights send no photons: their
-//! caustics stay path traced (a delta sun's or a point light's through glass are then missing
-//! in both modes, as before).
+//! the one path tracing gives; the sky's light found that way is left out too. Punctual lights
+//! send no photons: their caustics stay path traced (a point light's through glass is then
+//! missing in both modes, as before). A delta sun's caustics, which path tracing cannot find,
+//! come from its photons.
 
 use super::bsdf;
 use super::offset::offset_origin;
@@ -31,6 +34,7 @@ use crate::backend::{Backend, StreamKind};
 use crate::error::{Error, SettingError};
 use crate::ray::{Ray, RayHit};
 use crate::scene::Scene;
+use glam::Vec3;
 use rayon::prelude::*;
 use std::str::FromStr;
 use std::time::Instant;
@@ -270,35 +274,95 @@ impl Vertex for PhotonVertex<'_> {
     }
 }
 
-/// Emitted photon number `photon` of pass `pass` (of `per_pass`), as the ray of stream index
-/// `path`, or `None` where the light sample is degenerate.
-fn emit(
-    lights: &super::light::Lights,
-    key: u64,
-    pass: u32,
-    photon: u32,
-    per_pass: u32,
-    path: u32,
-) -> Option<PathRay> {
-    let v = PathRng::new(key, u64::from(pass) << 32 | u64::from(photon)).vertex(0);
-    let ls = lights.sample(v.light_pick, v.light_uv[0], v.light_uv[1])?;
-    if !(ls.pdf_area > 0.0) {
-        return None;
+/// Where photons leave from: the emissive triangles, picked by power, and the sky (its
+/// background and sun), through a disc as wide as the scene's bounding sphere that faces the
+/// sampled direction, picked against the triangles by the flux each sends in.
+pub(super) struct Sources<'a> {
+    lights: &'a super::light::Lights,
+    /// Probability that a photon leaves the sky (0 for a black sky).
+    p_sky: f32,
+    centre: Vec3,
+    radius: f32,
+}
+
+impl<'a> Sources<'a> {
+    /// The photon sources of `lights` in a scene bounded by `bounds`.
+    pub(super) fn new(lights: &'a super::light::Lights, bounds: &crate::scene::Aabb) -> Self {
+        let radius = 0.5 * bounds.extent().length();
+        let sky =
+            std::f32::consts::PI * radius * radius * lights.sky().flux_density().max_element();
+        let tris = lights.triangle_power();
+        let p_sky = if sky > 0.0 && sky.is_finite() && radius > 0.0 {
+            if tris > 0.0 {
+                sky / (sky + tris)
+            } else {
+                1.0
+            }
+        } else {
+            0.0
+        };
+        Sources {
+            lights,
+            p_sky,
+            centre: bounds.center(),
+            radius,
+        }
     }
-    let dir = bsdf::cosine_direction(ls.normal, v.bsdf_uv[0], v.bsdf_uv[1]);
-    // Flux of a cosine-distributed direction from a Lambertian emitter: L pi / pdf_area.
-    let power = ls.radiance * (std::f32::consts::PI / (ls.pdf_area * per_pass as f32));
-    if !(power.max_element() > 0.0) || !power.is_finite() {
-        return None;
+
+    /// True when the sky sends photons: the path tracer then leaves out the sky light it
+    /// finds through specular vertices after a gather vertex, as it does the triangles'.
+    pub(super) fn sky_sends_photons(lights: &super::light::Lights) -> bool {
+        lights.sky().flux_density().max_element() > 0.0
     }
-    Some(PathRay {
-        org: offset_origin(ls.point, ls.normal),
-        dir,
-        throughput: power,
-        prev_pdf: 0.0,
-        path,
-        flags: 0,
-    })
+
+    /// Emitted photon number `photon` of pass `pass` (of `per_pass`), as the ray of stream
+    /// index `path`, or `None` where the light sample is degenerate.
+    fn emit(&self, key: u64, pass: u32, photon: u32, per_pass: u32, path: u32) -> Option<PathRay> {
+        let v = PathRng::new(key, u64::from(pass) << 32 | u64::from(photon)).vertex(0);
+        let n = per_pass as f32;
+        let (org, dir, power) = if v.bsdf_lobe < self.p_sky {
+            // From the sky: a direction by the sky's own sampling, then a point on the disc
+            // facing it outside the bounding sphere; flux L pi R^2 / pdf (a delta sun: E pi
+            // R^2 / its pick probability).
+            let ss = self
+                .lights
+                .sky()
+                .sample(v.light_pick, v.light_uv[0], v.light_uv[1])?;
+            let (t, b) = bsdf::basis(ss.wi);
+            let r = self.radius * v.bsdf_uv[0].sqrt();
+            let (sin, cos) = (2.0 * std::f32::consts::PI * v.bsdf_uv[1]).sin_cos();
+            let org = self.centre + ss.wi * (1.01 * self.radius) + (t * cos + b * sin) * r;
+            let disc = std::f32::consts::PI * self.radius * self.radius;
+            (
+                org,
+                -ss.wi,
+                ss.radiance * (disc / (ss.pdf * self.p_sky * n)),
+            )
+        } else {
+            let ls = self
+                .lights
+                .sample(v.light_pick, v.light_uv[0], v.light_uv[1])?;
+            if !(ls.pdf_area > 0.0) {
+                return None;
+            }
+            let dir = bsdf::cosine_direction(ls.normal, v.bsdf_uv[0], v.bsdf_uv[1]);
+            // Flux of a cosine-distributed direction from a Lambertian emitter: L pi / pdf_area.
+            let pdf = ls.pdf_area * n * (1.0 - self.p_sky);
+            let power = ls.radiance * (std::f32::consts::PI / pdf);
+            (offset_origin(ls.point, ls.normal), dir, power)
+        };
+        if !(power.max_element() > 0.0) || !power.is_finite() {
+            return None;
+        }
+        Some(PathRay {
+            org,
+            dir,
+            throughput: power,
+            prev_pdf: 0.0,
+            path,
+            flags: 0,
+        })
+    }
 }
 
 /// The photons' random stream key of a render with seed `seed` (apart from the camera paths').
@@ -315,7 +379,7 @@ pub type PhotonDepth = (Vec<Ray>, Vec<f32>);
 /// element 0 leaves the emitters, element `d` leaves the photons' `d`th (specular) bounce.
 /// Traced with `tracer` in emission order, unordered; what `clustray bench --workload photons`
 /// stores (labels `photonN`) and then orders and times. Empty when the scene has no emissive
-/// triangle (the sky, the sun and punctual lights send no photons).
+/// triangle and a black sky (punctual lights send no photons).
 pub fn photon_rays(
     scene: &Scene,
     tracer: &dyn Backend,
@@ -324,6 +388,7 @@ pub fn photon_rays(
     photons: u32,
 ) -> Vec<PhotonDepth> {
     let lights = super::light::Lights::new(scene, &scene.sky);
+    let sources = Sources::new(&lights, &scene.mesh.bounds());
     let key = photon_key(seed);
     let v = PhotonVertex {
         scene,
@@ -334,7 +399,7 @@ pub fn photon_rays(
     };
     let mut live: Vec<(PathRay, f32)> = (0..photons)
         .into_par_iter()
-        .filter_map(|i| Some((emit(&lights, key, 0, i, photons, i)?, f32::NAN)))
+        .filter_map(|i| Some((sources.emit(key, 0, i, photons, i)?, f32::NAN)))
         .collect();
     let mut depths = Vec::new();
     let mut depth = 1;
@@ -422,6 +487,7 @@ impl Shared<'_> {
             ..PhotonStats::default()
         };
         let mut r2 = f64::from(r0) * f64::from(r0);
+        let sources = Sources::new(self.lights, self.bounds);
         let mut maps = Vec::with_capacity(s.spp as usize);
         for pass in 0..s.spp {
             let mut deposits = Vec::new();
@@ -435,12 +501,11 @@ impl Shared<'_> {
                     first,
                     max_bounces: s.max_depth.saturating_sub(1),
                 };
-                let lights = self.lights;
                 let (depths, outs) = self.run_emitted(
                     st,
                     &cx,
                     n as usize,
-                    |i| emit(lights, rng_key, pass, first + i, per_pass, i),
+                    |i| sources.emit(rng_key, pass, first + i, per_pass, i),
                     &v,
                 );
                 for (d, ds) in depths.iter().enumerate() {

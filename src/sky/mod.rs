@@ -166,6 +166,20 @@ impl Sky {
         !bg && self.p_sun == 0.0
     }
 
+    /// Radiance integrated over the sphere of directions (radiance x steradians), per
+    /// channel, plus the sun's irradiance: the flux per unit area of a disc that faces every
+    /// direction in turn, which is what photons leaving the sky carry through the scene's
+    /// disc. Zero for a black sky.
+    pub fn flux_density(&self) -> Vec3 {
+        let bg = match &self.background {
+            Background::Constant(c) => c.max(Vec3::ZERO) * (4.0 * PI),
+            Background::Map(m) => m.integral().max(Vec3::ZERO),
+        };
+        bg + self
+            .sun
+            .map_or(Vec3::ZERO, |s| s.irradiance().max(Vec3::ZERO))
+    }
+
     /// Probability that [`Sky::sample`] picks the sun.
     pub fn sun_probability(&self) -> f32 {
         self.p_sun
