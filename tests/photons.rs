@@ -201,6 +201,35 @@ fn bad_photon_knobs_are_refused_with_their_names() {
     }
 }
 
+/// The caustic layer's mean under `sky` (plus the ceiling light): path traced at 1024 spp,
+/// path traced without the sky, and with photons (mean of three seeds, 64 spp).
+fn sky_caustics(sky: &clustray::sky::Sky) -> (f64, f64, f64) {
+    let scene = sphere_box();
+    let choice = BackendChoice::Embree(EmbreeMode::Auto);
+    let lit = |s: RenderSettings| RenderSettings {
+        sky: Some(sky.clone()),
+        ..s
+    };
+    let paths = run(&scene, choice, &lit(settings(32, 1024, Caustics::Paths)));
+    let unlit = run(&scene, choice, &settings(32, 256, Caustics::Paths));
+    let ph = (1..=3)
+        .map(|seed| {
+            let s = RenderSettings {
+                seed,
+                ..lit(settings(32, 64, photons(32768)))
+            };
+            layer_mean(&run(&scene, choice, &s), Layer::Caustics)
+        })
+        .sum::<f64>()
+        / 3.0;
+    let (a, a0) = (
+        layer_mean(&paths, Layer::Caustics),
+        layer_mean(&unlit, Layer::Caustics),
+    );
+    eprintln!("caustics: paths {a} (no sky {a0}), photons {ph}");
+    (a, a0, ph)
+}
+
 /// Photons leave the sky too: a sun of 10 degrees shines through the Cornell box's open
 /// front onto the glass sphere, and the caustic layer with photons (from the ceiling light
 /// and the sun, through the scene's disc) agrees with path tracing's, which finds the sun's
@@ -210,33 +239,9 @@ fn bad_photon_knobs_are_refused_with_their_names() {
 #[test]
 fn sky_photons_agree_with_path_traced_caustics_of_a_sun() {
     use clustray::sky::{Background, Sky, Sun};
-    let scene = sphere_box();
-    let choice = BackendChoice::Embree(EmbreeMode::Auto);
     let sun = Sun::new(Vec3::new(0.25, 0.45, 1.0), Vec3::splat(6.0), 10.0).expect("sun");
-    let sky = Some(Sky::new(Background::Constant(Vec3::ZERO), Some(sun)));
-    let lit = |s: RenderSettings| RenderSettings {
-        sky: sky.clone(),
-        ..s
-    };
-    let paths = run(&scene, choice, &lit(settings(32, 1024, Caustics::Paths)));
-    let unlit = run(&scene, choice, &settings(32, 256, Caustics::Paths));
-    let ph: Vec<Film> = (1..=3)
-        .map(|seed| {
-            let s = RenderSettings {
-                seed,
-                ..lit(settings(32, 64, photons(32768)))
-            };
-            run(&scene, choice, &s)
-        })
-        .collect();
-    let a = layer_mean(&paths, Layer::Caustics);
-    let a0 = layer_mean(&unlit, Layer::Caustics);
-    let b = ph
-        .iter()
-        .map(|f| layer_mean(f, Layer::Caustics))
-        .sum::<f64>()
-        / 3.0;
-    eprintln!("caustics: paths {a} (no sun {a0}), photons {b}");
+    let sky = Sky::new(Background::Constant(Vec3::ZERO), Some(sun));
+    let (a, a0, b) = sky_caustics(&sky);
     assert!(
         a > 1.5 * a0,
         "the sun adds little caustic light: {a} vs {a0}"
@@ -246,15 +251,33 @@ fn sky_photons_agree_with_path_traced_caustics_of_a_sun() {
         "caustics: paths {a}, photons {b}"
     );
     // Photons from outside the bounds (the sky's disc) keep every order's bits the same.
+    let scene = sphere_box();
     let films: Vec<Film> = [Order::Generation, Order::Random, Order::Clustered]
         .into_iter()
         .map(|order| {
             let s = RenderSettings {
                 order,
-                ..lit(settings(16, 2, photons(8192)))
+                sky: Some(sky.clone()),
+                ..settings(16, 2, photons(8192))
             };
             run(&scene, BackendChoice::Bvh(BvhMode::Cluster), &s)
         })
         .collect();
     assert!(bits(&films[1]) == bits(&films[0]) && bits(&films[2]) == bits(&films[0]));
+}
+
+/// The background's photons: a constant sky seen through the open front, its caustics
+/// through the glass sphere agree between photons and path tracing.
+#[test]
+fn sky_photons_agree_with_path_traced_caustics_of_a_constant_sky() {
+    let sky = clustray::sky::Sky::constant(Vec3::splat(2.0));
+    let (a, a0, b) = sky_caustics(&sky);
+    assert!(
+        a > 1.5 * a0,
+        "the sky adds little caustic light: {a} vs {a0}"
+    );
+    assert!(
+        (b / a - 1.0).abs() < 0.1,
+        "caustics: paths {a}, photons {b}"
+    );
 }
