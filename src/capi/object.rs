@@ -59,27 +59,28 @@ pub struct clustray_scene {
 impl clustray_scene {
     /// A scene sharing this one's geometry, device and acceleration structure, with `sky`.
     pub(crate) fn with_sky(&self, sky: crate::sky::Sky) -> clustray_scene {
-        clustray_scene {
-            magic: SCENE_MAGIC,
-            device: Arc::clone(&self.device),
-            scene: Arc::clone(&self.scene),
-            bounds: self.bounds,
-            backend: Arc::clone(&self.backend),
-            sky: Some(sky),
-            caustics: self.caustics,
-        }
+        self.derived(Some(sky), self.caustics)
     }
 
     /// A scene sharing this one's geometry, device, acceleration structure and sky, whose
     /// renders estimate caustics by `caustics`.
     pub(crate) fn with_caustics(&self, caustics: crate::render::Caustics) -> clustray_scene {
+        self.derived(self.sky.clone(), caustics)
+    }
+
+    /// A scene sharing this one's geometry, device and acceleration structure.
+    fn derived(
+        &self,
+        sky: Option<crate::sky::Sky>,
+        caustics: crate::render::Caustics,
+    ) -> clustray_scene {
         clustray_scene {
             magic: SCENE_MAGIC,
             device: Arc::clone(&self.device),
             scene: Arc::clone(&self.scene),
             bounds: self.bounds,
             backend: Arc::clone(&self.backend),
-            sky: self.sky.clone(),
+            sky,
             caustics,
         }
     }

@@ -158,6 +158,10 @@ impl PhotonStats {
 #[derive(Clone, Debug, Default)]
 pub struct PhotonMaps {
     maps: Vec<PhotonMap>,
+    /// True when the sky sent photons into these maps: the path tracer then leaves out the
+    /// sky light it finds through specular vertices after a gather vertex, as it does the
+    /// triangles'.
+    pub(super) sky: bool,
     /// What building them cost.
     pub stats: PhotonStats,
 }
@@ -307,12 +311,6 @@ impl<'a> Sources<'a> {
             centre: bounds.center(),
             radius,
         }
-    }
-
-    /// True when the sky sends photons: the path tracer then leaves out the sky light it
-    /// finds through specular vertices after a gather vertex, as it does the triangles'.
-    pub(super) fn sky_sends_photons(lights: &super::light::Lights) -> bool {
-        lights.sky().flux_density().max_element() > 0.0
     }
 
     /// Emitted photon number `photon` of pass `pass` (of `per_pass`), as the ray of stream
@@ -529,7 +527,8 @@ impl Shared<'_> {
         }
         stats.radius = (r0, r2.sqrt() as f32);
         stats.seconds = start.elapsed().as_secs_f64();
-        *cache = Some((key, PhotonMaps { maps, stats }));
+        let sky = sources.p_sky > 0.0;
+        *cache = Some((key, PhotonMaps { maps, stats, sky }));
         Ok(())
     }
 }

@@ -370,10 +370,9 @@ pub fn shade(
         // Escaped to the sky: MIS-weighted against next-event estimation of the sky, except
         // after the camera or a specular bounce, which light sampling cannot reach. Not what
         // the sky's photons already carry (specular vertices only since a gather vertex).
-        let carried = cx.photons.is_some()
+        let carried = cx.photons.is_some_and(|m| m.sky)
             && depth > 0
-            && chain_state(st.flags) == CHAIN_CAUSTIC
-            && super::photon::Sources::sky_sends_photons(cx.lights);
+            && chain_state(st.flags) == CHAIN_CAUSTIC;
         let (l, sky_pdf) = cx.lights.escape(st.dir);
         if l.max_element() > 0.0 && !carried {
             let w = if depth == 0 || st.prev_pdf == 0.0 {
